@@ -30,14 +30,14 @@ report: $(STAMP)
 # model speed + the felupe peer check (felupe is a benchmark extra, not a runtime dependency)
 bench: $(STAMP)
 	$(PY) -m pip install -q "felupe==11.3.0"
-	$(PY) -m studies.bench_model
-	$(PY) -m studies.bench_felupe
-	$(PY) -m studies.bench_mesh
-	$(PY) -m studies.bench_limits
+	$(PY) -m foldq.studies.bench_model
+	$(PY) -m foldq.studies.bench_felupe
+	$(PY) -m foldq.studies.bench_mesh
+	$(PY) -m foldq.studies.bench_limits
 
 # the UQ study from an empty store and again warm (about 10 minutes)
 bench-uq: $(STAMP)
-	$(PY) -m studies.uq_fold --bench
+	$(PY) -m foldq.studies.uq_fold --bench
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check model uq studies tests

@@ -41,13 +41,12 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from foldq.model import Materials, SolverOptions, model_version, solve_fold
+from foldq.model.fold import material_field, panel_rotation
+from foldq.model.mechanics import lame_from_young
+from foldq.model.mesh import HingeMesh
+from foldq.model.solver import FoldSolveError, FoldSolver
 from scipy.spatial import cKDTree
-
-from model import Materials, SolverOptions, model_version, solve_fold
-from model.fold import material_field, panel_rotation
-from model.mechanics import lame_from_young
-from model.mesh import HingeMesh
-from model.solver import FoldSolveError, FoldSolver
 
 __all__ = [
     "BenchCase",

@@ -12,8 +12,7 @@ import logging
 from pathlib import Path
 
 import numpy as np
-
-from model import FoldResult, model_version, solve_fold, timoshenko_curvature
+from foldq.model import FoldResult, model_version, solve_fold, timoshenko_curvature
 
 from .provenance import provenance
 

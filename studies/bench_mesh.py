@@ -15,8 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
-from model import FoldModel, defaults, model_version
+from foldq.model import FoldModel, defaults, model_version
 
 from .provenance import provenance
 

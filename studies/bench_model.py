@@ -19,11 +19,10 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
-
-from model import FoldModel, defaults, model_version
-from model.fold import _check_params, _specs, material_field
-from model.mesh import build_mesh
-from model.solver import FoldSolver
+from foldq.model import FoldModel, defaults, model_version
+from foldq.model.fold import _check_params, _specs, material_field
+from foldq.model.mesh import build_mesh
+from foldq.model.solver import FoldSolver
 
 from .provenance import provenance
 

@@ -31,9 +31,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 import pandas as pd
+from foldq.model import DEFAULT_HINGE_WIDTH, FoldModel
 from scipy.optimize import least_squares
-
-from model import DEFAULT_HINGE_WIDTH, FoldModel
 
 __all__ = ["CalibrationConfig", "CalibrationResult", "calibrate", "TARGET", "SAMPLE_2"]
 

@@ -102,10 +102,10 @@ def _cli_path(value: str | None) -> Path | bool | None:
 
 # ---------------------------------------------------------------------- commands
 def _cmd_angle(args) -> int:
-    import model
+    from foldq import model
 
     if not args.verbose:  # the error line below says it all
-        logging.getLogger("model").setLevel(logging.ERROR)
+        logging.getLogger("foldq.model").setLevel(logging.ERROR)
     params = {name: getattr(args, name) for _, name, _ in _ANGLE_PARAMS
               if getattr(args, name) is not None}
     if args.variant:
@@ -430,7 +430,7 @@ def main(argv: list[str] | None = None) -> int:
         print("error: interrupted", file=sys.stderr)
         return 130
     except Exception as err:  # the CLI never shows a traceback
-        from model import FoldSolveError
+        from foldq.model import FoldSolveError
 
         kind = "solve failed" if isinstance(err, FoldSolveError) else type(err).__name__
         print(f"error: {kind}: {_one_line(err)}", file=sys.stderr)

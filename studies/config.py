@@ -381,7 +381,7 @@ def _uq_fold(ctx: _Ctx, t: dict) -> StudySpec:
     # uq.pce fits order 1 (1 + 6 terms) only with oversampling x that many runs
     import inspect
 
-    import uq
+    from foldq import uq
 
     over = inspect.signature(uq.pce).parameters["oversampling"].default
     need = math.ceil(over * 7)
@@ -393,7 +393,7 @@ def _uq_fold(ctx: _Ctx, t: dict) -> StudySpec:
 
 def check_model_params(ctx: _Ctx, key: str, params: Mapping[str, Any]) -> None:
     """Validate fold-model keywords (names and values) without solving."""
-    import model
+    from foldq import model
 
     try:
         model.check_params(dict(params))
@@ -402,8 +402,8 @@ def check_model_params(ctx: _Ctx, key: str, params: Mapping[str, Any]) -> None:
 
 
 def _discrepancy(ctx: _Ctx, t: dict) -> StudySpec:
-    from model.mechanisms import MECHANISMS
-    from uq import discrepancy as disc
+    from foldq.model.mechanisms import MECHANISMS
+    from foldq.uq import discrepancy as disc
 
     from . import discrepancy
 

@@ -44,12 +44,10 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from foldq import model, uq
+from foldq.model.mechanisms import MECHANISMS, mechanism_params
+from foldq.uq import discrepancy as disc
 from scipy.interpolate import CubicSpline
-
-import model
-import uq
-from model.mechanisms import MECHANISMS, mechanism_params
-from uq import discrepancy as disc
 
 from .provenance import model_store_id, provenance
 
@@ -653,8 +651,7 @@ def write(res: DiscrepancyResult, out: str | PathLike[str]) -> None:
     ``ranking.png``, ``before_after.png``.
     """
     import matplotlib.pyplot as plt
-
-    from uq import discrepancy_plots as dp
+    from foldq.uq import discrepancy_plots as dp
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

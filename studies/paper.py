@@ -39,11 +39,10 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-
-from model import FoldModel, FoldSolveError, defaults, model_version
-from model.materials import ALPHA_TABLE, ALPHA_TABLE_T, SWELLING_READINGS, free_swelling_curve
-from model.materials import swelling_strain as reading_strain
-from model.path import CoolingPath, PathModel
+from foldq.model import FoldModel, FoldSolveError, defaults, model_version
+from foldq.model.materials import ALPHA_TABLE, ALPHA_TABLE_T, SWELLING_READINGS, free_swelling_curve
+from foldq.model.materials import swelling_strain as reading_strain
+from foldq.model.path import CoolingPath, PathModel
 
 from .calibrate import CalibrationConfig, CalibrationResult, calibrate
 from .provenance import provenance
@@ -596,7 +595,7 @@ def _sweeps(n: int) -> pd.DataFrame:
 
 def _solid3d_row(label: str, nz: int, z_ratio: float) -> dict:
     """One 3D solve (defaults, contact on) beside the 2D plane-strain and GPS angles."""
-    from model.solid3d import solve_fold_3d
+    from foldq.model.solid3d import solve_fold_3d
 
     h = TARGET if label == "target" else SAMPLES[1]
     fm = FoldModel(warm=None)

@@ -24,7 +24,7 @@ def model_store_id(tag: str = "") -> str:
     """
     import hashlib
 
-    from model import model_version
+    from foldq.model import model_version
 
     h = hashlib.sha256()
     for name in FOLD_SOURCES:

@@ -266,7 +266,7 @@ def cache_key(section: str, config: dict, extra_files: tuple[Path, ...] = ()) ->
     str
         64 hex digits.
     """
-    import model
+    from foldq import model
 
     h = hashlib.sha256()
     files = sorted({p for g in CACHE_SOURCES[section] for p in ROOT.glob(g)})

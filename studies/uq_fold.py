@@ -33,9 +33,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
-
-import model  # noqa: E402
-import uq  # noqa: E402
+from foldq import (
+    model,  # noqa: E402
+    uq,  # noqa: E402
+)
 
 from .provenance import model_store_id, provenance  # noqa: E402
 

@@ -7,8 +7,8 @@ import pytest
 
 fem = pytest.importorskip("felupe")
 
-from model.mechanics import energy_density, first_piola, tangent  # noqa: E402
-from studies.bench_felupe import (  # noqa: E402
+from foldq.model.mechanics import energy_density, first_piola, tangent  # noqa: E402
+from foldq.studies.bench_felupe import (  # noqa: E402
     BenchCase,
     BenchConfig,
     SwollenNeoHooke,

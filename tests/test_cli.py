@@ -4,8 +4,7 @@ import json
 
 import pytest
 from conftest import tiny_uq_fold_toml
-
-from studies.cli import main
+from foldq.studies.cli import main
 
 
 def run(capsys, *argv):
@@ -20,7 +19,7 @@ def test_angle_json_contract(capsys):
     d = json.loads(out)
     assert set(d) == {"angle_deg", "newton_iterations", "seconds"}
     assert d["newton_iterations"] > 0
-    import model
+    from foldq import model
 
     assert d["angle_deg"] == pytest.approx(model.fold_angle(h_gel=0.6, h_pdms=0.4), abs=1e-6)
 
@@ -72,7 +71,7 @@ def test_top_level_help_lists_subcommands_and_exit_status(capsys):
 
 
 def test_quiet_is_global_or_per_subcommand():
-    from studies.cli import build_parser
+    from foldq.studies.cli import build_parser
 
     p = build_parser()
     assert p.parse_args(["--quiet", "report"]).quiet is True
@@ -83,7 +82,7 @@ def test_quiet_is_global_or_per_subcommand():
 
 # --------------------------------------------------------------------------- configs
 def test_bundled_configs_load_into_the_study_configs():
-    from studies import config, discrepancy, paper, uq_fold
+    from foldq.studies import config, discrepancy, paper, uq_fold
 
     assert config.load("uq_fold").config == uq_fold.UQFoldConfig()
     smoke = config.load("configs/uq_fold_smoke.toml")
@@ -97,7 +96,7 @@ def test_bundled_configs_load_into_the_study_configs():
 
 
 def test_config_error_names_the_key(tmp_path):
-    from studies import config
+    from foldq.studies import config
 
     (tmp_path / "s.toml").write_text('[study]\nkind = "uq_fold"\nseed = "abc"\n')
     with pytest.raises(config.ConfigError,
@@ -155,7 +154,7 @@ def test_diagnose_json_contract_and_written_summary(capsys, tmp_path):
     rc, out, err = run(capsys, "diagnose", str(csv), "--json", *common)
     assert rc == 0, err
     d = json.loads(out)  # strict JSON: NaN would not parse with allow_nan=False output
-    from studies.cli import DIAGNOSE_KEYS
+    from foldq.studies.cli import DIAGNOSE_KEYS
 
     assert set(DIAGNOSE_KEYS) <= set(d)
     assert d["n_samples"] == 3

@@ -35,11 +35,10 @@ import json
 
 import numpy as np
 import pytest
-
-import uq
-from model.mechanisms import MECHANISMS
-from studies import discrepancy as sd
-from studies.discrepancy import DiscrepancyConfig, run, synthetic_campaign, synthetic_truth
+from foldq import uq
+from foldq.model.mechanisms import MECHANISMS
+from foldq.studies import discrepancy as sd
+from foldq.studies.discrepancy import DiscrepancyConfig, run, synthetic_campaign, synthetic_truth
 
 N = 20
 NOISE = 1.5

@@ -7,8 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from model.fold import FoldModel
+from foldq.model.fold import FoldModel
 
 #: The paper's target hinge and its five printed samples (h_gel, h_pdms) in mm.
 GEOMETRIES = [(0.6, 0.4), (0.923, 0.492), (0.779, 0.473), (0.828, 0.470), (0.586, 0.369),

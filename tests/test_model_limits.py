@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import pytest
-
-from model.analytic import timoshenko_curvature
-from model.fold import solve_fold
-from studies.bench_limits import fe_curvature
+from foldq.model.analytic import timoshenko_curvature
+from foldq.model.fold import solve_fold
+from foldq.studies.bench_limits import fe_curvature
 
 EPS = 1e-3
 

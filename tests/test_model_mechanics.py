@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from model.mechanics import (
+from foldq.model.mechanics import (
     ENERGY_CONVENTIONS,
     energy_density,
     first_piola,

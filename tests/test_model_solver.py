@@ -7,13 +7,12 @@ import math
 
 import numpy as np
 import pytest
-
-from model import fold_angle
-from model.fold import material_field, solve_fold
-from model.geometry import HingeGeometry
-from model.materials import Materials
-from model.mesh import MeshSpec, build_mesh
-from model.solver import FoldSolveError, FoldSolver, SolverOptions
+from foldq.model import fold_angle
+from foldq.model.fold import material_field, solve_fold
+from foldq.model.geometry import HingeGeometry
+from foldq.model.materials import Materials
+from foldq.model.mesh import MeshSpec, build_mesh
+from foldq.model.solver import FoldSolveError, FoldSolver, SolverOptions
 
 SMALL = MeshSpec(n_pdms=1, n_mid=1, n_top=2, n_hinge=2, n_overlap=1, n_panel=2, q_hinge=1.5)
 

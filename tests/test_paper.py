@@ -7,11 +7,19 @@ import warnings
 
 import numpy as np
 import pytest
-
-from model import DEFAULT_HINGE_WIDTH, FoldModel
-from model.path import CoolingPath, PathModel
-from studies.calibrate import CalibrationConfig
-from studies.paper import PAPER, THETA_A, PaperConfig, PaperResult, Setting, reproduce, run, write
+from foldq.model import DEFAULT_HINGE_WIDTH, FoldModel
+from foldq.model.path import CoolingPath, PathModel
+from foldq.studies.calibrate import CalibrationConfig
+from foldq.studies.paper import (
+    PAPER,
+    THETA_A,
+    PaperConfig,
+    PaperResult,
+    Setting,
+    reproduce,
+    run,
+    write,
+)
 
 
 @pytest.fixture(scope="module")
@@ -135,7 +143,7 @@ def test_path_validates():
 
 @pytest.mark.slow
 def test_solid3d_close_to_plane_strain():
-    from model.solid3d import solve_fold_3d
+    from foldq.model.solid3d import solve_fold_3d
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)

@@ -10,9 +10,8 @@ import warnings
 from dataclasses import replace
 
 import pytest
-
-from studies import report
-from studies.report import ReportConfig
+from foldq.studies import report
+from foldq.studies.report import ReportConfig
 
 SECTION_IDS = ("reproduction", "fold-figures", "band", "sobol", "pce", "discrepancy",
                "speed", "provenance")

@@ -20,15 +20,13 @@ import numpy as np
 import pandas as pd
 import pytest
 from conftest import tiny_uq_fold_toml
-
-import model
-import uq
-from studies import config, discrepancy, uq_fold
-from studies.cli import main
+from foldq import model, uq
+from foldq.studies import config, discrepancy, uq_fold
+from foldq.studies.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
 _SCRIPT = Path(sys.executable).parent / "foldq"  # the console script of the venv
-FOLDQ = [str(_SCRIPT)] if _SCRIPT.exists() else [sys.executable, "-m", "studies.cli"]
+FOLDQ = [str(_SCRIPT)] if _SCRIPT.exists() else [sys.executable, "-m", "foldq.studies.cli"]
 
 GOOD_CSV = "sample,h_gel,h_pdms,angle_deg\n1,0.923,0.492,52.4\n2,0.779,0.473,48.1\n"
 SENTINEL = b'{"earlier": "results"}\n'

@@ -4,9 +4,8 @@ import json
 
 import numpy as np
 import pytest
-
-from uq import MemoryStore, band, pce
-from uq.benchmarks import ISHIGAMI, ishigami, linear, linear_problem
+from foldq.uq import MemoryStore, band, pce
+from foldq.uq.benchmarks import ISHIGAMI, ishigami, linear, linear_problem
 
 SWEEP = np.array([-1.0, 0.0, 2.0])
 

@@ -2,9 +2,8 @@
 
 import numpy as np
 import pytest
-
-from uq import evaluate, sobol_design
-from uq.benchmarks import (
+from foldq.uq import evaluate, sobol_design
+from foldq.uq.benchmarks import (
     ISHIGAMI,
     LINEAR_MEAN,
     LINEAR_SD,

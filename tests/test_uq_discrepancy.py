@@ -21,10 +21,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from scipy import stats
-
-from uq import _stats
-from uq.discrepancy import (
+from foldq.uq import _stats
+from foldq.uq.discrepancy import (
     Candidate,
     covariate_frame,
     diagnose,
@@ -32,6 +30,7 @@ from uq.discrepancy import (
     read_measurements,
     residual_structure,
 )
+from scipy import stats
 
 N0, EPS0, W0 = 0.011, 0.9, 2.0
 NOISE = 1.5
@@ -472,9 +471,8 @@ def test_diagnose_speed_with_slow_predict():
 
 
 def test_plots_return_figures():
+    from foldq.uq import discrepancy_plots as dp
     from matplotlib.figure import Figure
-
-    from uq import discrepancy_plots as dp
 
     res = run(7, "width", n_perm=199, n_boot=100)
     for fn in (dp.plot_residuals, dp.plot_ranking, dp.plot_predicted_vs_observed):

@@ -12,9 +12,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from uq import MemoryStore, SQLiteStore, evaluate, random_design, sobol_design
-from uq.benchmarks import ISHIGAMI, ishigami
+from foldq.uq import MemoryStore, SQLiteStore, evaluate, random_design, sobol_design
+from foldq.uq.benchmarks import ISHIGAMI, ishigami
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEM = ISHIGAMI.problem
@@ -86,7 +85,7 @@ def test_failures_are_caught_stored_and_reported(executor, tmp_path, caplog):
     design = random_design(PROBLEM, 40, seed=2)
     expected_bad = design.values[:, 0] > 2.0
     assert 0 < expected_bad.sum() < 40
-    with caplog.at_level("WARNING", logger="uq.evaluate"):
+    with caplog.at_level("WARNING", logger="foldq.uq.evaluate"):
         ev = evaluate(fragile, design, executor=executor, store=store, progress=False)
     np.testing.assert_array_equal(ev.failed, expected_bad)
     assert np.all(np.isnan(ev.outputs[expected_bad]))
@@ -153,8 +152,8 @@ def test_unpicklable_model_gives_a_clear_error():
 RUNNER = textwrap.dedent(
     """
     import sys, time
-    from uq import SQLiteStore, evaluate, random_design
-    from uq.benchmarks import ISHIGAMI, ishigami
+    from foldq.uq import SQLiteStore, evaluate, random_design
+    from foldq.uq.benchmarks import ISHIGAMI, ishigami
 
     store_path, log_path, tag = sys.argv[1], sys.argv[2], sys.argv[3]
 

@@ -4,8 +4,7 @@ import json
 
 import numpy as np
 import pytest
-
-from studies import uq_fold
+from foldq.studies import uq_fold
 
 
 @pytest.fixture(scope="module")

@@ -4,10 +4,9 @@ import json
 
 import numpy as np
 import pytest
+from foldq.uq import MemoryStore, evaluate, monte_carlo, random_design, summarize
+from foldq.uq.benchmarks import LINEAR_MEAN, LINEAR_SD, linear, linear_problem
 from scipy import stats
-
-from uq import MemoryStore, evaluate, monte_carlo, random_design, summarize
-from uq.benchmarks import LINEAR_MEAN, LINEAR_SD, linear, linear_problem
 
 N_SEEDS = 200
 

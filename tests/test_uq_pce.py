@@ -5,10 +5,9 @@ import json
 
 import numpy as np
 import pytest
-
-from uq import Input, Problem, evaluate, fit_pce, lognormal, pce, random_design, truncnormal
-from uq.benchmarks import ISHIGAMI, ishigami, polynomial, polynomial_problem
-from uq.pce import _basis, _multi_indices, _univariate
+from foldq.uq import Input, Problem, evaluate, fit_pce, lognormal, pce, random_design, truncnormal
+from foldq.uq.benchmarks import ISHIGAMI, ishigami, polynomial, polynomial_problem
+from foldq.uq.pce import _basis, _multi_indices, _univariate
 
 
 def log_model(k, x):
@@ -172,8 +171,7 @@ def test_hyperbolic_truncation_reduces_terms():
 def test_product_basis_equals_chaospy_expansion():
     """The design matrix spans exactly chaospy's orthonormal expansion of the germ."""
     import chaospy
-
-    from uq.pce import germ_distribution
+    from foldq.uq.pce import germ_distribution
 
     problem = polynomial_problem()  # uniform, normal, uniform germs
     z = problem.germ_ppf(random_design(problem, 40, seed=0).unit)

@@ -6,9 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from scipy import stats
-
-from uq import (
+from foldq.uq import (
     Input,
     Problem,
     fitted,
@@ -17,7 +15,8 @@ from uq import (
     truncnormal,
     uniform,
 )
-from uq.problem import KDE, Normal, TruncNormal
+from foldq.uq.problem import KDE, Normal, TruncNormal
+from scipy import stats
 
 
 def _problem():

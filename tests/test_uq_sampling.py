@@ -4,8 +4,7 @@ import json
 
 import numpy as np
 import pytest
-
-from uq import (
+from foldq.uq import (
     Input,
     Problem,
     chaospy_design,

@@ -4,16 +4,15 @@ import json
 
 import numpy as np
 import pytest
-
-from uq import (
+from foldq.uq import (
     MemoryStore,
     analyze_sobol,
     evaluate,
     saltelli_design,
     sobol,
 )
-from uq.benchmarks import ISHIGAMI, ishigami, sobol_g, sobol_g_benchmark
-from uq.store import record_key
+from foldq.uq.benchmarks import ISHIGAMI, ishigami, sobol_g, sobol_g_benchmark
+from foldq.uq.store import record_key
 
 
 class CountingModel:

@@ -10,9 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from uq import MemoryStore, SQLiteStore
-from uq.store import canonical_json, record_key
+from foldq.uq import MemoryStore, SQLiteStore
+from foldq.uq.store import canonical_json, record_key
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -108,7 +107,7 @@ WRITER = textwrap.dedent(
     """
     import sys, time
     from pathlib import Path
-    from uq.store import SQLiteStore
+    from foldq.uq.store import SQLiteStore
     path, tag, go = sys.argv[1], sys.argv[2], Path(sys.argv[3])
     store = SQLiteStore(path)
     while not go.exists():

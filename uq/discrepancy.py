@@ -75,9 +75,8 @@ from typing import Any, Literal
 
 import numpy as np
 import pandas as pd
+from foldq.uq import _stats
 from scipy import optimize, stats
-
-from uq import _stats
 
 __all__ = [
     "Candidate",

@@ -14,10 +14,9 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from foldq.uq.discrepancy import DiagnosisResult  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from scipy import stats  # noqa: E402
-
-from uq.discrepancy import DiagnosisResult  # noqa: E402
 
 __all__ = ["plot_residuals", "plot_ranking", "plot_predicted_vs_observed"]
 
