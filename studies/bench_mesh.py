@@ -17,19 +17,14 @@ from pathlib import Path
 import numpy as np
 from foldq.model import FoldModel, defaults, model_version
 
+from . import data
 from .provenance import provenance
 
 log = logging.getLogger(__name__)
 
 RESULTS = Path(__file__).resolve().parent.parent / "results"
-GEOMETRIES = {
-    "target": (0.6, 0.4),
-    "sample 1": (0.923, 0.492),
-    "sample 2": (0.779, 0.473),
-    "sample 3": (0.828, 0.470),
-    "sample 4": (0.586, 0.369),
-    "sample 5": (0.640, 0.394),
-}
+GEOMETRIES = {"target": data.TARGET,
+              **{f"sample {k}": h for k, h in enumerate(data.SAMPLES, start=1)}}
 
 
 @dataclass(frozen=True)

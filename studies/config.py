@@ -40,6 +40,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from .paths import default_out
+
 log = logging.getLogger(__name__)
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -507,7 +509,7 @@ def _paper(ctx: _Ctx, t: dict) -> StudySpec:
     from . import paper
     from .calibrate import CalibrationConfig
 
-    c = _common(ctx, t["study"], paper.RESULTS_DIR)
+    c = _common(ctx, t["study"], default_out("paper"))
     kw: dict[str, Any] = {"seed": c["seed"]} if "seed" in c else {}
     defaults = paper.PaperConfig()
     for k, v in t["paper"].items():

@@ -45,6 +45,18 @@ from foldq.model.materials import swelling_strain as reading_strain
 from foldq.model.path import CoolingPath, PathModel
 
 from .calibrate import CalibrationConfig, CalibrationResult, calibrate
+from .data import (
+    E_GEL_COLD,
+    E_GEL_HOT,
+    PAPER,
+    SAMPLES,
+    T_MEASURED,
+    TARGET,
+    THETA_A,
+    THETA_A_READING,
+    THETA_A_READINGS,
+)
+from .paths import default_out
 from .provenance import provenance
 
 __all__ = [
@@ -65,50 +77,9 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-RESULTS_DIR = Path(__file__).resolve().parent.parent / "results" / "paper"
-
-#: Printed samples (h_gel, h_pdms) in mm, samples 1..5.
-SAMPLES = ((0.923, 0.492), (0.779, 0.473), (0.828, 0.470), (0.586, 0.369), (0.640, 0.394))
-#: Target thickness (h_gel, h_pdms) in mm.
-TARGET = (0.6, 0.4)
-#: Gel moduli (kPa) min / avg / max at 22 C and at 45 C (Table 1).
-E_COLD = (11.0, 22.0, 33.0)
-E_HOT = (230.0, 324.0, 418.0)
-#: Temperatures (deg C) of the paper's free-swelling measurement.
-T_MEASURED = (45.0, 40.2, 38.1, 34.7, 28.6, 22.0)
-
-#: Every number of the paper this study compares with.
-PAPER = {
-    "swelling_strain": {"secant": 0.90, "integrated": 0.82, "table": 0.69},
-    "theta_t": 52.0,
-    "sample2": (30.0, 46.0, 56.0),
-    "sample2_exp": 48.1,
-    "ratio_min": (0.696, 0.652, 0.667, 0.697, 0.667),
-    "ratio_max": (1.217, 1.217, 1.208, 1.182, 1.167),
-    "error": (  # Table 2, (theta_sim - theta_exp) / theta_exp for min / avg / max E
-        (-0.3893, -0.1221, 0.0687),
-        (-0.3750, -0.0416, 0.1667),
-        (-0.3810, -0.0716, 0.1219),
-        (-0.2813, 0.0313, 0.2188),
-        (-0.3174, 0.0240, 0.1945),
-    ),
-    "mean_abs_error_avg": 0.058,
-    "manufacturing_error": 0.049,
-}
-
-#: Readings of the garbled sentence "theta_a of sample #1, #3, #4, and #5 are 46, 48, 66, 60,
-#: and 62 deg" (five numbers for four samples; sample 2 is 46 deg from Fig. 4B).
-#: "drop_last": the four named samples take the first four numbers (62 a stray);
-#: "drop_first": the first 46 is sample 2 repeated; "in_order": the five numbers are samples 1-5
-#: (contradicts Fig. 4B for sample 2).
-THETA_A_READINGS = {
-    "drop_last": (46.0, 46.0, 48.0, 66.0, 60.0),
-    "drop_first": (48.0, 46.0, 66.0, 60.0, 62.0),
-    "in_order": (46.0, 48.0, 66.0, 60.0, 62.0),
-}
-#: The reading used (the previous study's stated reading): samples 1-5 = 46, 46, 48, 66, 60.
-THETA_A_READING = "drop_last"
-THETA_A = THETA_A_READINGS[THETA_A_READING]
+#: Printed samples, target, moduli, temperatures and the paper's numbers: :mod:`studies.data`.
+E_COLD = E_GEL_COLD
+E_HOT = E_GEL_HOT
 
 #: The bar: tolerance of each row family (deg for angles, - for ratios).
 BAR = {"theta_t": 1.0, "sample2": 2.0, "ratio": 0.04}
@@ -906,7 +877,7 @@ def write(result: PaperResult, out_dir: Path | None = None, figures: bool = True
 
     Every CSV starts with a ``# provenance:`` line (config, ``git describe``, versions).
     """
-    out = Path(out_dir) if out_dir is not None else RESULTS_DIR
+    out = Path(out_dir) if out_dir is not None else default_out("paper")
     out.mkdir(parents=True, exist_ok=True)
     prov = json.dumps(_jsonable(result.provenance), default=str)
     tables = {

@@ -38,6 +38,7 @@ from foldq import (
     uq,  # noqa: E402
 )
 
+from . import data  # noqa: E402
 from .provenance import model_store_id, provenance  # noqa: E402
 
 log = logging.getLogger(__name__)
@@ -46,9 +47,9 @@ ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "results" / "uq"
 DEFAULT_STORE = ROOT / ".runs" / "foldq.sqlite"
 
-#: Printed samples (h1 gel, h2 PDMS; mm) from the paper's Fig. 3 / S4.
-PRINTED_H_GEL = (0.923, 0.779, 0.828, 0.586, 0.640)
-PRINTED_H_PDMS = (0.492, 0.473, 0.470, 0.369, 0.394)
+#: Printed thicknesses (mm) of the paper's five samples (:data:`studies.data.SAMPLES`).
+PRINTED_H_GEL = tuple(h[0] for h in data.SAMPLES)
+PRINTED_H_PDMS = tuple(h[1] for h in data.SAMPLES)
 SWELLING_SD = 0.02
 
 
@@ -72,9 +73,9 @@ def fold_with_scatter(h_gel_target: float, dh_gel: float = 0.0, dh_pdms: float =
 def material_inputs() -> list:
     eps = model.defaults()["swelling_strain"]
     return [
-        uq.Input("E_gel", uq.truncnormal(22.0, 11.0, 2.0, 60.0)),
-        uq.Input("E_pdms", uq.normal(2000.0, 188.0)),
-        uq.Input("nu_gel", uq.truncnormal(0.28, 0.015, 0.2, 0.36)),
+        uq.Input("E_gel", uq.truncnormal(*data.E_GEL, 2.0, 60.0)),
+        uq.Input("E_pdms", uq.normal(*data.E_PDMS)),
+        uq.Input("nu_gel", uq.truncnormal(*data.NU_GEL, 0.2, 0.36)),
         uq.Input("swelling_strain", uq.normal(eps, SWELLING_SD)),
     ]
 
