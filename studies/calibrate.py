@@ -34,14 +34,17 @@ import pandas as pd
 from foldq.model import DEFAULT_HINGE_WIDTH, FoldModel
 from scipy.optimize import least_squares
 
+from . import data
+
 __all__ = ["CalibrationConfig", "CalibrationResult", "calibrate", "TARGET", "SAMPLE_2"]
 
 log = logging.getLogger(__name__)
 
 #: Target printed thickness (mm) and the paper's simulated angle there (deg).
-TARGET = {"h_gel": 0.6, "h_pdms": 0.4, "theta": 52.0}
+TARGET = {"h_gel": data.TARGET[0], "h_pdms": data.TARGET[1], "theta": data.THETA_T}
 #: Sample 2 as printed (mm) and the paper's simulated angle with average E (deg).
-SAMPLE_2 = {"h_gel": 0.779, "h_pdms": 0.473, "theta": 46.0}
+SAMPLE_2 = {"h_gel": data.SAMPLES[1][0], "h_pdms": data.SAMPLES[1][1],
+            "theta": data.SAMPLE2_ANGLES[1]}
 
 
 @dataclass(frozen=True)
