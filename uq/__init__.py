@@ -28,7 +28,7 @@ True
 """
 
 from .bands import BandResult, band
-from .evaluate import Evaluation, default_model_id, evaluate
+from .evaluate import Evaluation, code_hash, default_model_id, evaluate
 from .montecarlo import MonteCarloResult, monte_carlo, summarize
 from .pce import PCEResult, fit_pce, pce
 from .problem import (
@@ -63,6 +63,7 @@ __all__ = [
     "band",
     "Evaluation",
     "default_model_id",
+    "code_hash",
     "evaluate",
     "MonteCarloResult",
     "monte_carlo",

@@ -57,7 +57,7 @@ from .store import RunStore, record_key
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["Evaluation", "evaluate", "default_model_id"]
+__all__ = ["Evaluation", "evaluate", "default_model_id", "code_hash"]
 
 _PROGRESS_MIN = 20  # no progress bar for fewer evaluations than this
 
@@ -196,17 +196,65 @@ class Evaluation:
 
 
 def default_model_id(f: Callable[..., Any]) -> str:
-    """``f.model_id`` if defined, else ``"<module>.<qualname>"``.
+    """``f.model_id`` if defined, else ``"<module>.<qualname>#<code hash>"``.
 
-    Give an explicit ``model_id`` with a version (e.g. ``"fold_angle@1.2"``) for stored
-    studies: the default does not change when the model's code does.
+    The code hash (12 hex digits, :func:`code_hash`) covers the callable's own source (or
+    byte code), its default arguments, closure values and, for :func:`functools.partial`, the
+    bound arguments: editing the callable changes its store keys, so a store never returns
+    numbers of an older version of it. Code that the callable *calls* is not hashed (as in
+    ``joblib.Memory``): a model whose internals change should carry a ``model_id`` attribute
+    or be evaluated with an explicit ``model_id`` naming its version (foldq's studies use
+    :func:`foldq.studies.provenance.model_store_id`, a hash of the fold model's sources).
     """
     mid = getattr(f, "model_id", None)
     if isinstance(mid, str) and mid:
         return mid
-    module = getattr(f, "__module__", None) or type(f).__module__
-    qual = getattr(f, "__qualname__", None) or type(f).__qualname__
-    return f"{module}.{qual}"
+    inner = getattr(f, "func", f)  # functools.partial
+    module = getattr(inner, "__module__", None) or type(inner).__module__
+    qual = getattr(inner, "__qualname__", None) or type(inner).__qualname__
+    return f"{module}.{qual}#{code_hash(f)}"
+
+
+def code_hash(f: Callable[..., Any]) -> str:
+    """12 hex digits of SHA-256 over the code of callable ``f`` (see :func:`default_model_id`)."""
+    import hashlib
+    import inspect
+
+    h = hashlib.sha256()
+
+    def feed(obj: Any, depth: int = 0) -> None:
+        if depth > 3:
+            return
+        if hasattr(obj, "func") and hasattr(obj, "args") and hasattr(obj, "keywords"):
+            feed(obj.func, depth + 1)  # functools.partial: function and bound arguments
+            h.update(repr((obj.args, sorted(obj.keywords.items()))).encode())
+            return
+        code = getattr(obj, "__code__", None)
+        if code is None and not inspect.isroutine(obj) and callable(obj):
+            obj = type(obj)  # a callable object: its class's code
+        try:
+            h.update(inspect.getsource(obj).encode())
+        except (OSError, TypeError):
+            if code is not None:
+                h.update(code.co_code)
+                h.update(repr(code.co_consts).encode())
+                h.update(repr(code.co_names).encode())
+            else:
+                h.update(repr(obj).encode())
+        h.update(repr(getattr(obj, "__defaults__", None)).encode())
+        h.update(repr(getattr(obj, "__kwdefaults__", None)).encode())
+        for cell in getattr(obj, "__closure__", None) or ():
+            try:
+                value = cell.cell_contents
+            except ValueError:  # empty cell
+                continue
+            if callable(value):
+                feed(value, depth + 1)
+            else:
+                h.update(repr(value).encode())
+
+    feed(f)
+    return h.hexdigest()[:12]
 
 
 # an outcome: (ok, output, error_type, error_message, duration)
@@ -328,7 +376,7 @@ def evaluate(
         Show a tqdm progress bar (only when at least 20 evaluations are computed).
     model_id : str, optional
         Identity and version of the model for the store keys; default
-        :func:`default_model_id`.
+        :func:`default_model_id` (qualified name plus a hash of the callable's code).
     retry_failed : bool
         Recompute points whose stored record is a failure (default: reuse the failure).
     chunksize : int
