@@ -353,7 +353,7 @@ def evaluate(
     samples: Design | Sequence[Mapping[str, Any]],
     executor: Any = None,
     store: RunStore | None = None,
-    progress: bool = True,
+    progress: Any = True,
     model_id: str | None = None,
     *,
     retry_failed: bool = False,
@@ -372,8 +372,10 @@ def evaluate(
         See the module docstring. ``None``/"process": local process pool.
     store : RunStore, optional
         Run store; only points it lacks are computed, each committed as it completes.
-    progress : bool
-        Show a tqdm progress bar (only when at least 20 evaluations are computed).
+    progress : bool or tqdm-like
+        Show a tqdm progress bar (only when at least 20 evaluations are computed); an object
+        with ``update(n)`` (a caller's overall bar) is advanced instead and left open.
+        Failures are logged once per call as one summary warning (each at DEBUG).
     model_id : str, optional
         Identity and version of the model for the store keys; default
         :func:`default_model_id` (qualified name plus a hash of the callable's code).
@@ -421,19 +423,23 @@ def evaluate(
         "evaluate %s: %d points, %d from store, %d to compute", mid, n, n_from_store, n_computed
     )
 
+    failed_now: list[tuple[str | None, str | None, Any]] = []
+
     def record(rows: list[int], out: _Outcome) -> None:
         ok, y, etype, emsg, duration = out
         p = params[rows[0]]
         if store is not None:
             store.put(mid, p, output=y, error_type=etype, error_message=emsg, duration=duration)
-        if not ok:
-            logger.warning("model %s failed with %s: %s; params=%r", mid, etype, emsg, p)
+        if not ok:  # summarised once below; each failure only at DEBUG
+            logger.debug("model %s failed with %s: %s; params=%r", mid, etype, emsg, p)
+            failed_now.append((etype, emsg, p))
         for i in rows:
             outcomes[i] = out
 
     if tasks:
         chunks = [tasks[i : i + chunksize] for i in range(0, len(tasks), chunksize)]
-        bar = tqdm(
+        outer = progress if hasattr(progress, "update") else None  # a caller's bar
+        bar = outer or tqdm(
             total=n_computed,
             disable=not progress or n_computed < _PROGRESS_MIN,
             desc=f"evaluate {mid}"[:40],
@@ -476,7 +482,17 @@ def evaluate(
                     if owned:
                         pool.shutdown(wait=True, cancel_futures=True)
         finally:
-            bar.close()
+            if outer is None:
+                bar.close()
+    if failed_now:
+        kinds: dict[str, int] = {}
+        for etype, _, _ in failed_now:
+            kinds[str(etype)] = kinds.get(str(etype), 0) + 1
+        etype, emsg, p0 = failed_now[0]
+        logger.warning("model %s: %d of %d computed evaluations failed (%s); first: %s; "
+                       "params=%r", mid, len(failed_now), n_computed,
+                       ", ".join(f"{c} x {k}" for k, c in sorted(kinds.items())),
+                       " ".join(str(emsg).split())[:160], p0)
 
     return _assemble(outcomes, params, inputs, names, mid, n_computed, n_from_store)
 
