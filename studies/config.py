@@ -5,8 +5,9 @@ A study file (``studies/configs/*.toml``, read with the stdlib :mod:`tomllib`) h
 
 ``[study]`` (every kind)
     ``kind`` (required): ``"uq_fold"``, ``"discrepancy"`` or ``"paper"``; ``seed`` (int >= 0);
-    ``executor``: ``"local"`` (process pool, default), ``"serial"`` or
-    ``"dask:<scheduler address>"`` (not for ``paper``); ``store``: run-store SQLite file or
+    ``executor``: ``"local"`` (process pool, default), ``"local:<n>"``, ``"serial"`` or
+    ``"dask:<scheduler address>"`` (not for ``paper``; from a file, ``foldq study`` asks for
+    ``--allow-remote-executor``); ``store``: run-store SQLite file or
     ``false`` (not for ``paper``); ``out``: output folder or ``false`` (write nothing);
     ``progress`` (bool, progress bars).
 ``uq_fold``: ``[inputs]`` ``set = "printed" | "target"``; ``[design]`` ``n_mc``,
@@ -175,21 +176,22 @@ def _path(ctx: _Ctx, key: str, v: Any) -> Path | None:
 
 
 def parse_executor(value: Any, key: str = "executor", source: str = "foldq") -> str:
-    """Check an executor spec: ``"local"``, ``"serial"`` or ``"dask:<address>"``.
+    """Check an executor spec (:func:`foldq.uq.executors.parse_executor`): ``"local"``,
+    ``"local:<n>"``, ``"serial"`` or ``"dask:<address>"``.
 
-    Returns the spec unchanged; raises :class:`ConfigError` naming ``key`` otherwise.
+    Returns the canonical spec text (a dask address gets its ``tcp://`` scheme); raises
+    :class:`ConfigError` naming ``key`` otherwise.
     """
+    from foldq.uq.executors import parse_executor as parse
+
     ctx = _Ctx(source, ROOT)
-    if isinstance(value, str):
-        if value in ("local", "serial"):
-            return value
-        if value.startswith("dask:"):
-            if not value[5:].strip():
-                raise ctx.error(key, "dask executor needs a scheduler address, e.g. "
-                                     "'dask:tcp://127.0.0.1:8786'")
-            return value
-    raise ctx.error(key, f"must be 'local', 'serial' or 'dask:<scheduler address>', "
-                         f"got {value!r}")
+    if not isinstance(value, str):
+        raise ctx.error(key, "must be 'local', 'local:<n>', 'serial' or "
+                             f"'dask:<scheduler address>', got {value!r}")
+    try:
+        return str(parse(value, key))
+    except ValueError as exc:
+        raise ctx.error(key, str(exc).removeprefix(f"{key}: ")) from None
 
 
 def check_writable(path: Path | None, key: str, source: str = "foldq") -> None:
@@ -217,29 +219,23 @@ def check_writable(path: Path | None, key: str, source: str = "foldq") -> None:
 def open_executor(spec: str) -> Iterator[Any]:
     """The executor object of a spec for :func:`uq.evaluate`, closed on exit.
 
-    ``"local"`` gives None (a process pool per evaluation), ``"serial"`` gives
-    ``"serial"``, ``"dask:<address>"`` a ``distributed.Client(address)``.
+    ``"local"`` gives None (a process pool per evaluation), ``"serial"`` and ``"local:<n>"``
+    the spec itself, ``"dask:<address>"`` a ``distributed.Client`` (with a warning that the
+    scheduler must be trusted), see :mod:`foldq.uq.executors`.
     """
+    from foldq.uq import executors
+
     spec = parse_executor(spec)
     if not spec.startswith("dask:"):
         yield None if spec == "local" else spec
         return
-    try:
-        import distributed
-    except ImportError as exc:
-        raise ConfigError(
-            "executor: 'dask:...' needs the dask extra (pip install 'foldq[dask]')"
-        ) from exc
-    address = spec[5:].strip()
-    try:
-        client = distributed.Client(address, timeout="10s")
-    except OSError as exc:
-        raise ConfigError(f"executor: cannot connect to dask scheduler {address}: "
-                          f"{exc}".replace("\n", " ")) from exc
-    try:
+    stack = contextlib.ExitStack()
+    try:  # only the connection's errors are the config's (the study's own propagate)
+        client = stack.enter_context(executors.open_executor(spec, "executor"))
+    except ValueError as exc:
+        raise ConfigError(" ".join(str(exc).split())) from exc
+    with stack:
         yield client
-    finally:
-        client.close()
 
 
 # ---------------------------------------------------------------------- loading

@@ -232,3 +232,179 @@ def test_dask_local_cluster():
     np.testing.assert_array_equal(ev.failed, ref.failed)
     assert store.stats().n_total == 16
     assert not math.isnan(ev.outputs[~ev.failed][0])
+
+
+# ------------------------------------------------------------------ one executor vocabulary
+@pytest.mark.parametrize("spec", ["serial", "local", "local:2", "process", None])
+def test_every_executor_word_gives_the_same_numbers(spec):
+    design = random_design(PROBLEM, 12, seed=3)
+    ref = evaluate(ishigami, design, executor="serial", progress=False)
+    ev = evaluate(ishigami, design, executor=spec, progress=False)
+    assert np.array_equal(ev.outputs, ref.outputs)
+
+
+@pytest.mark.parametrize("spec, text", [
+    ("local:0", "1..1024"), ("local:x", "local:<n>"), ("dask:", "scheduler address"),
+    ("dask:tcp://host", "no port"), ("dask:tcp://host:0", "port"),
+    ("dask:http://host:8786", "scheme"), ("dask:tcp://bad host:1", "host"), ("mpi", "serial"),
+])
+def test_malformed_executor_is_a_value_error_naming_the_field(spec, text):
+    from foldq.uq.executors import parse_executor
+
+    with pytest.raises(ValueError, match="^executor: ") as info:
+        evaluate(ishigami, [{"x1": 0.0, "x2": 0.0, "x3": 0.0, "a": 7.0, "b": 0.1}],
+                 executor=spec, progress=False)
+    assert text in str(info.value)
+    with pytest.raises(ValueError, match="^--executor: "):
+        parse_executor(spec, "--executor")
+
+
+def test_dask_addresses_normalised_tls_accepted():
+    from foldq.uq.executors import parse_executor
+
+    assert str(parse_executor("dask:10.0.0.5:8786")) == "dask:tcp://10.0.0.5:8786"
+    assert parse_executor("dask:tls://sched.lan:8786").address == "tls://sched.lan:8786"
+    assert parse_executor("dask:tcp://[::1]:8786").remote
+
+
+def test_dask_trust_warning_once(monkeypatch):
+    from foldq.uq import executors
+
+    monkeypatch.setattr(executors, "_warned_trust", False)
+    with pytest.warns(executors.SchedulerTrustWarning, match="trust"):
+        executors.warn_trust("tcp://10.0.0.5:8786")
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        executors.warn_trust("tcp://10.0.0.5:8786")  # second time: silent
+
+
+# ------------------------------------------------------------------ transient errors
+class Flaky:
+    """Raises MemoryError the first ``n`` calls in this process (a transient fault)."""
+
+    def __init__(self, n):
+        self.n = n
+
+    def __call__(self, x1, x2, x3, a, b):
+        if self.n > 0:
+            self.n -= 1
+            raise MemoryError("cannot allocate")
+        return ishigami(x1, x2, x3, a, b)
+
+
+@pytest.mark.parametrize("exc", [MemoryError, OSError])
+def test_transient_errors_are_never_stored(exc, tmp_path):
+    def boom(x1, x2, x3, a, b):
+        raise exc("machine trouble")
+
+    store = SQLiteStore(tmp_path / "runs.sqlite")
+    design = random_design(PROBLEM, 3, seed=1)
+    ev = evaluate(boom, design, executor="serial", store=store, progress=False, model_id="m")
+    assert ev.n_failed == 3 and set(ev.error_types) == {exc.__name__}
+    assert len(store) == 0  # nothing stored: a rerun computes them
+    again = evaluate(ishigami, design, executor="serial", store=store, progress=False,
+                     model_id="m")
+    assert again.n_computed == 3 and again.n_failed == 0
+
+
+def test_transient_then_rerun_recomputes_only_those(tmp_path):
+    store = MemoryStore()
+    design = random_design(PROBLEM, 5, seed=2)
+    ev = evaluate(Flaky(2), design, executor="serial", store=store, progress=False,
+                  model_id="flaky")
+    assert ev.n_failed == 2 and len(store) == 3
+    again = evaluate(Flaky(0), design, executor="serial", store=store, progress=False,
+                     model_id="flaky")
+    assert again.n_computed == 2 and again.n_failed == 0
+
+
+def test_retry_failed_recomputes_stored_failures():
+    store = MemoryStore()
+    design = random_design(PROBLEM, 20, seed=4)
+    ev = evaluate(fragile, design, executor="serial", store=store, progress=False, model_id="m")
+    assert ev.n_failed > 0
+    keep = evaluate(fragile, design, executor="serial", store=store, progress=False,
+                    model_id="m")
+    assert keep.n_computed == 0
+    retry = evaluate(ishigami, design, executor="serial", store=store, progress=False,
+                     model_id="m", retry_failed=True)
+    assert retry.n_computed == ev.n_failed and retry.n_failed == 0
+    assert store.stats().n_failed == 0
+
+
+def _die(x1, x2, x3, a, b):
+    os._exit(3)  # a worker killed mid-solve (e.g. by the OOM killer)
+
+
+def test_dead_worker_is_worker_lost_and_nothing_stored(tmp_path):
+    from foldq.uq.evaluate import WorkerLost
+
+    store = SQLiteStore(tmp_path / "runs.sqlite")
+    with pytest.raises(WorkerLost, match="worker process died"):
+        evaluate(_die, random_design(PROBLEM, 4, seed=1), executor="local:2", store=store,
+                 progress=False, model_id="die")
+    assert len(store) == 0
+
+
+# ------------------------------------------------------------------ batch models
+def ishigami_batch(X, a=7.0, b=0.1):
+    """Vectorised Ishigami; NaN where x1 > 2 with a reason."""
+    y = np.sin(X[:, 0]) + a * np.sin(X[:, 1]) ** 2 + b * X[:, 2] ** 4 * np.sin(X[:, 0])
+    bad = X[:, 0] > 2.0
+    y = np.where(bad, np.nan, y)
+    return y, [f"no convergence at x1={x:.3f}" if b_ else None for x, b_ in zip(X[:, 0], bad,
+                                                                                strict=True)]
+
+
+CALLS = []
+
+
+def counted_batch(X, a=7.0, b=0.1):
+    CALLS.append(len(X))
+    return ishigami_batch(X, a, b)[0]
+
+
+@pytest.mark.parametrize("executor", ["serial", "local:2"])
+def test_batch_equals_per_point_and_failures_carry_reasons(executor):
+    from foldq.uq import Batch
+
+    design = random_design(PROBLEM, 40, seed=7)
+    ref = evaluate(fragile, design, executor="serial", progress=False)
+    ev = evaluate(Batch(ishigami_batch, ("x1", "x2", "x3"), model_id="ish@1"), design,
+                  executor=executor, progress=False)
+    np.testing.assert_allclose(ev.outputs, ref.outputs, rtol=1e-12, atol=1e-12)
+    assert np.array_equal(ev.failed, ref.failed) and ev.n_failed > 0
+    i = int(np.flatnonzero(ev.failed)[0])
+    assert ev.error_types[i] == "BatchFailure" and "no convergence" in ev.error_messages[i]
+
+
+def test_batch_store_semantics_cached_rows_not_recomputed(tmp_path):
+    from foldq.uq import Batch
+
+    CALLS.clear()
+    store = SQLiteStore(tmp_path / "runs.sqlite")
+    bm = Batch(counted_batch, ("x1", "x2", "x3"), model_id="ish@1", max_rows=8)
+    d1 = random_design(PROBLEM, 20, seed=1)
+    ev1 = evaluate(bm, d1, executor="serial", store=store, progress=False)
+    assert sum(CALLS) == 20 and max(CALLS) == 8
+    nan_rows = int(np.isnan(ev1.outputs).sum())
+    assert store.stats().n_failed == nan_rows  # NaN rows stored as failures
+    CALLS.clear()
+    ev2 = evaluate(bm, d1, executor="serial", store=store, progress=False)
+    assert CALLS == [] and ev2.n_computed == 0
+    np.testing.assert_array_equal(ev2.outputs, ev1.outputs)
+
+
+def test_batch_bad_shape_and_missing_name_raise():
+    from foldq.uq import Batch
+
+    with pytest.raises(ValueError, match="shape"):
+        evaluate(Batch(lambda X: np.zeros(len(X) + 1), ("x1",)), [{"x1": 1.0}],
+                 executor="serial", progress=False)
+    with pytest.raises(ValueError, match="'x9'"):
+        evaluate(Batch(lambda X: X[:, 0], ("x9",)), [{"x1": 1.0}], executor="serial",
+                 progress=False)
+    with pytest.raises(ValueError, match="Batch.names"):
+        Batch(lambda X: X, ())

@@ -28,6 +28,7 @@ True
 """
 
 from .bands import BandResult, band
+from .batch import Batch
 from .evaluate import Evaluation, code_hash, default_model_id, evaluate
 from .montecarlo import MonteCarloResult, monte_carlo, summarize
 from .pce import PCEResult, fit_pce, pce
@@ -61,6 +62,7 @@ from .store import MemoryStore, Record, RunStore, SQLiteStore, StoreStats
 __all__ = [
     "BandResult",
     "band",
+    "Batch",
     "Evaluation",
     "default_model_id",
     "code_hash",

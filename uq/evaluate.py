@@ -5,14 +5,16 @@
 already known, computes only the rest, and commits every result to the store as soon as it
 completes: a killed run loses nothing that finished, and the rerun repeats nothing.
 
-Executors
+Executors (one vocabulary, :mod:`uq.executors`)
 ---------
-``executor=None``
-    A local :class:`concurrent.futures.ProcessPoolExecutor` with ``os.cpu_count()`` workers,
+``executor=None`` or ``"local"`` (``"local:<n>"``: n workers)
+    A local process pool with ``os.cpu_count()`` workers whose workers die with this process,
     created for the call and shut down afterwards (``f`` must be picklable: a module-level
     function or a picklable callable object).
 ``executor="serial"``
     In-process loop (no pickling, easiest to debug).
+``executor="dask:<address>"``
+    A ``distributed.Client`` opened for the call (the scheduler must be trusted).
 any object with ``submit(fn, *args)``
     A :class:`concurrent.futures.Executor` (process or thread pool, an MPI pool, ...) or a
     Dask ``distributed.Client`` to go beyond one machine::
@@ -34,6 +36,13 @@ Failures
 An exception raised by the model inside an evaluation is caught, logged (warning) with the
 parameters, stored as a failure (error type and message) and reported in the
 :class:`Evaluation` (``failed`` mask, NaN outputs); the remaining evaluations go on.
+``MemoryError`` and ``OSError`` are the machine's trouble, not the model's answer: they fail
+the row in this run but are never stored. ``retry_failed=True`` recomputes stored failures.
+
+Vectorised models
+-----------------
+A :class:`~uq.Batch` wraps ``fn(X, **fixed) -> array`` (rows of inputs in, one output row per
+input row out; NaN rows are failures): same store semantics, one call per block of rows.
 """
 
 from __future__ import annotations
@@ -52,12 +61,14 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
+from .batch import TRANSIENT, Batch, Outcome, blocks, run_block
+from .executors import ExecutorSpec, open_executor, parse_executor, process_pool, shutdown_pool
 from .sampling import Design
-from .store import RunStore, record_key
+from .store import RunStore, canonical_json, record_key
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["Evaluation", "evaluate", "default_model_id", "code_hash"]
+__all__ = ["Evaluation", "evaluate", "default_model_id", "code_hash", "WorkerLost"]
 
 _PROGRESS_MIN = 20  # no progress bar for fewer evaluations than this
 
@@ -257,8 +268,12 @@ def code_hash(f: Callable[..., Any]) -> str:
     return h.hexdigest()[:12]
 
 
-# an outcome: (ok, output, error_type, error_message, duration)
-_Outcome = tuple[bool, Any, str | None, str | None, float]
+_Outcome = Outcome  # (ok, output, error_type, error_message, duration, transient)
+
+
+class WorkerLost(RuntimeError):
+    """A worker process died (killed, out of memory) or the pool broke; nothing was stored
+    for the points in flight, and a rerun computes them."""
 
 
 def _clean(y: Any) -> float | list[float]:
@@ -274,9 +289,11 @@ def _run_one(f: Callable[..., Any], params: Mapping[str, Any]) -> _Outcome:
     t0 = time.perf_counter()
     try:
         y = _clean(f(**params))
+    except TRANSIENT as exc:  # the machine's trouble, not the model's answer: never stored
+        return (False, None, type(exc).__name__, str(exc), time.perf_counter() - t0, True)
     except Exception as exc:  # the model's failure is data, not a crash of the study
-        return (False, None, type(exc).__name__, str(exc), time.perf_counter() - t0)
-    return (True, y, None, None, time.perf_counter() - t0)
+        return (False, None, type(exc).__name__, str(exc), time.perf_counter() - t0, False)
+    return (True, y, None, None, time.perf_counter() - t0, False)
 
 
 def _run_chunk(f: Callable[..., Any], chunk: Sequence[Mapping[str, Any]]) -> list[_Outcome]:
@@ -299,32 +316,18 @@ def _as_completed(futures: list[Any]) -> Iterable[Any]:
         ) from None
 
 
+_PICKLE_HINT = ("a process pool needs a picklable f (a module-level function or a picklable "
+                "callable object), or use executor='serial'")
+
+
 def _check_picklable(f: Callable[..., Any]) -> None:
     # Checked up front: a pickling failure inside ProcessPoolExecutor's feeder thread can
     # deadlock on some Python versions instead of failing the future.
     try:
         pickle.dumps(f)
     except Exception as exc:
-        raise ValueError(
-            f"could not send the model to the process pool ({exc}); a process pool needs a "
-            "picklable f (a module-level function or a picklable callable object), or use "
-            "executor='serial'"
-        ) from exc
-
-
-def _check_executor(executor: Any) -> Any:
-    if executor is None or executor == "process" or executor == "serial":
-        return executor
-    if isinstance(executor, str):
-        raise ValueError(
-            f"executor must be None, 'process', 'serial' or an object with .submit(), "
-            f"got {executor!r}"
-        )
-    if not callable(getattr(executor, "submit", None)):
-        raise ValueError(
-            f"executor must have a submit(fn, *args) method, got {type(executor).__name__}"
-        )
-    return executor
+        raise ValueError(f"could not send the model to the process pool ({exc}); "
+                         f"{_PICKLE_HINT}") from exc
 
 
 def _params_and_inputs(
@@ -348,8 +351,110 @@ def _params_and_inputs(
     return params, inputs.reshape(len(params), len(names)), names
 
 
+def _tasks(f: Any, params: list[dict[str, Any]], rows: list[list[int]], n_workers: int,
+           chunksize: int) -> list[tuple[Callable[..., Any], tuple[Any, ...], list[list[int]]]]:
+    """Work units ``(worker function, its arguments, the row groups it answers)``."""
+    if not isinstance(f, Batch):
+        chunks = [rows[i: i + chunksize] for i in range(0, len(rows), chunksize)]
+        return [(_run_chunk, (f, [params[g[0]] for g in c]), c) for c in chunks]
+    groups: dict[str, list[list[int]]] = {}
+    split = {}
+    for g in rows:
+        x, fixed = f.split(params[g[0]])
+        key = canonical_json(fixed)
+        split[g[0]] = x, fixed
+        groups.setdefault(key, []).append(g)
+    out = []
+    for members in groups.values():
+        fixed = split[members[0][0]][1]
+        X = np.array([split[g[0]][0] for g in members]).reshape(len(members), len(f.names))
+        for sl in blocks(len(members), f, n_workers):
+            out.append((run_block, (f, X[sl], fixed), members[sl]))
+    return out
+
+
+class _Runner:
+    """Runs the work units of one :func:`evaluate` call and records each outcome."""
+
+    def __init__(self, mid: str, params: list[dict[str, Any]], store: RunStore | None,
+                 outcomes: list[_Outcome | None], bar: Any) -> None:
+        self.mid, self.params, self.store = mid, params, store
+        self.outcomes, self.bar = outcomes, bar
+        self.failed: list[tuple[str | None, str | None, Any]] = []
+
+    def record(self, rows: list[int], out: _Outcome) -> None:
+        ok, y, etype, emsg, duration, transient = out
+        p = self.params[rows[0]]
+        if self.store is not None and not transient:
+            self.store.put(self.mid, p, output=y, error_type=etype, error_message=emsg,
+                           duration=duration)
+        if not ok:  # summarised once by summarise(); each failure only at DEBUG
+            logger.debug("model %s failed with %s%s: %s; params=%r", self.mid, etype,
+                         " (transient: not stored)" if transient else "", emsg, p)
+            self.failed.append((f"{etype} (transient, not stored)" if transient else etype,
+                                emsg, p))
+        for i in rows:
+            self.outcomes[i] = out
+
+    def summarise(self, n_computed: int) -> None:
+        """One warning for all failures of this call (count by type, the first one)."""
+        if not self.failed:
+            return
+        kinds: dict[str, int] = {}
+        for etype, _, _ in self.failed:
+            kinds[str(etype)] = kinds.get(str(etype), 0) + 1
+        etype, emsg, p0 = self.failed[0]
+        logger.warning("model %s: %d of %d computed evaluations failed (%s); first: %s; "
+                       "params=%r", self.mid, len(self.failed), n_computed,
+                       ", ".join(f"{c} x {k}" for k, c in sorted(kinds.items())),
+                       " ".join(str(emsg).split())[:160], p0)
+
+    def serial(self, tasks: list) -> None:
+        for fn, args, groups in tasks:
+            for g, out in zip(groups, fn(*args), strict=True):
+                self.record(g, out)
+            self.bar.update(len(groups))
+
+    def pool(self, pool: Any, tasks: list) -> None:
+        futures = {pool.submit(fn, *args): groups for fn, args, groups in tasks}
+        try:
+            for fu in _as_completed(list(futures)):
+                groups = futures[fu]
+                try:
+                    results = fu.result()
+                except (pickle.PicklingError, AttributeError) as exc:
+                    raise ValueError(f"could not send the model to the executor ({exc}); "
+                                     f"{_PICKLE_HINT}") from exc
+                except cf.BrokenExecutor as exc:
+                    done = sum(o is not None for o in self.outcomes)
+                    raise WorkerLost(
+                        f"model {self.mid}: a worker process died (killed, or out of memory) "
+                        f"with points in flight ({type(exc).__name__}); {done} of "
+                        f"{len(self.outcomes)} points are done (stored if a store is used), "
+                        "rerun to compute the rest") from None
+                for g, out in zip(groups, results, strict=True):
+                    self.record(g, out)
+                self.bar.update(len(groups))
+        except BaseException:
+            for fu in futures:
+                fu.cancel()
+            raise
+
+
+def _model_id(f: Any, model_id: str | None) -> str:
+    if model_id is not None:
+        mid = model_id
+    elif isinstance(f, Batch):
+        mid = f.model_id or default_model_id(f.fn)
+    else:
+        mid = default_model_id(f)
+    if not isinstance(mid, str) or not mid:
+        raise ValueError(f"model_id must be a non-empty string, got {mid!r}")
+    return mid
+
+
 def evaluate(
-    f: Callable[..., Any],
+    f: Callable[..., Any] | Batch,
     samples: Design | Sequence[Mapping[str, Any]],
     executor: Any = None,
     store: RunStore | None = None,
@@ -360,16 +465,19 @@ def evaluate(
     chunksize: int = 1,
     max_workers: int | None = None,
 ) -> Evaluation:
-    """Evaluate ``f(**params)`` on every point of ``samples``.
+    """Evaluate ``f(**params)`` (or a :class:`~uq.Batch` model) on every point of ``samples``.
 
     Parameters
     ----------
-    f : callable
-        The model: ``f(**params) -> float`` or a 1-D array of ``k`` outputs.
+    f : callable or Batch
+        The model: ``f(**params) -> float`` or a 1-D array of ``k`` outputs; or a
+        :class:`~uq.Batch` wrapping a vectorised ``fn(X, **fixed) -> array``.
     samples : Design or sequence of dict
         Points to evaluate; a :class:`~uq.sampling.Design` contributes its fixed parameters.
-    executor : None, "serial", "process" or executor-like
-        See the module docstring. ``None``/"process": local process pool.
+    executor : None, str or executor-like
+        ``"serial"``, ``"local"`` (= None), ``"local:<n>"``, ``"dask:<address>"`` or any
+        object with ``submit`` (see :mod:`uq.executors`); a pool or client opened here is
+        closed before returning.
     store : RunStore, optional
         Run store; only points it lacks are computed, each committed as it completes.
     progress : bool or tqdm-like
@@ -382,119 +490,90 @@ def evaluate(
     retry_failed : bool
         Recompute points whose stored record is a failure (default: reuse the failure).
     chunksize : int
-        Points per submitted task (> 1 amortises executor overhead for cheap models; each
-        finished chunk is committed at once).
+        Points per submitted task of a per-point model (> 1 amortises executor overhead for
+        cheap models; each finished chunk is committed at once).
     max_workers : int, optional
         Size of the default process pool (default ``os.cpu_count()``).
 
     Returns
     -------
     Evaluation
+
+    Notes
+    -----
+    ``MemoryError`` and ``OSError`` raised by the model are transient: the row is failed in
+    this :class:`Evaluation` but nothing is stored, so a rerun computes it. A worker that dies
+    raises :class:`WorkerLost`; an interrupt (``KeyboardInterrupt``, ``SystemExit`` from a
+    signal handler) kills the workers of a pool opened here and propagates.
     """
-    executor = _check_executor(executor)
+    spec = parse_executor(executor, "executor")
     if isinstance(chunksize, bool) or not isinstance(chunksize, int) or chunksize < 1:
         raise ValueError(f"chunksize must be an integer >= 1, got {chunksize!r}")
     if not callable(f):
         raise ValueError(f"f must be callable, got {type(f).__name__}")
-    mid = model_id if model_id is not None else default_model_id(f)
-    if not isinstance(mid, str) or not mid:
-        raise ValueError(f"model_id must be a non-empty string, got {mid!r}")
+    mid = _model_id(f, model_id)
     params, inputs, names = _params_and_inputs(samples)
     n = len(params)
 
     outcomes: list[_Outcome | None] = [None] * n
     n_from_store = 0
     if store is not None:
-        found = store.get_many(mid, params)
-        for i, rec in enumerate(found):
+        for i, rec in enumerate(store.get_many(mid, params)):
             if rec is not None and (rec.ok or not retry_failed):
-                outcomes[i] = (rec.ok, rec.output, rec.error_type, rec.error_message, 0.0)
+                outcomes[i] = (rec.ok, rec.output, rec.error_type, rec.error_message, 0.0, False)
                 n_from_store += 1
 
     # rows still to compute; with a store, identical points are computed once
-    todo_rows = [i for i in range(n) if outcomes[i] is None]
     groups: dict[Any, list[int]] = {}
-    for i in todo_rows:
-        key = record_key(mid, params[i]) if store is not None else i
-        groups.setdefault(key, []).append(i)
-    tasks = [rows for rows in groups.values()]  # each task: rows sharing one point
-    n_computed = len(tasks)
-    logger.info(
-        "evaluate %s: %d points, %d from store, %d to compute", mid, n, n_from_store, n_computed
-    )
+    for i in (i for i in range(n) if outcomes[i] is None):
+        groups.setdefault(record_key(mid, params[i]) if store is not None else i, []).append(i)
+    rows = list(groups.values())
+    logger.info("evaluate %s: %d points, %d from store, %d to compute (executor %s)", mid, n,
+                n_from_store, len(rows), spec)
+    if rows:
+        _compute(f, spec, params, rows, outcomes, store, mid, progress, chunksize, max_workers)
+    return _assemble(outcomes, params, inputs, names, mid, len(rows), n_from_store)
 
-    failed_now: list[tuple[str | None, str | None, Any]] = []
 
-    def record(rows: list[int], out: _Outcome) -> None:
-        ok, y, etype, emsg, duration = out
-        p = params[rows[0]]
-        if store is not None:
-            store.put(mid, p, output=y, error_type=etype, error_message=emsg, duration=duration)
-        if not ok:  # summarised once below; each failure only at DEBUG
-            logger.debug("model %s failed with %s: %s; params=%r", mid, etype, emsg, p)
-            failed_now.append((etype, emsg, p))
-        for i in rows:
-            outcomes[i] = out
+def _compute(f: Any, spec: ExecutorSpec, params: list[dict[str, Any]], rows: list[list[int]],
+             outcomes: list[_Outcome | None], store: RunStore | None, mid: str, progress: Any,
+             chunksize: int, max_workers: int | None) -> None:
+    outer = progress if hasattr(progress, "update") else None  # a caller's bar
+    bar = outer or tqdm(total=len(rows), disable=not progress or len(rows) < _PROGRESS_MIN,
+                        desc=f"evaluate {mid}"[:40], unit="eval")
+    runner = _Runner(mid, params, store, outcomes, bar)
+    try:
+        _dispatch(f, spec, params, rows, runner, chunksize, max_workers)
+    finally:
+        if outer is None:
+            bar.close()
+    runner.summarise(len(rows))
 
-    if tasks:
-        chunks = [tasks[i : i + chunksize] for i in range(0, len(tasks), chunksize)]
-        outer = progress if hasattr(progress, "update") else None  # a caller's bar
-        bar = outer or tqdm(
-            total=n_computed,
-            disable=not progress or n_computed < _PROGRESS_MIN,
-            desc=f"evaluate {mid}"[:40],
-            unit="eval",
-        )
+
+def _dispatch(f: Any, spec: ExecutorSpec, params: list[dict[str, Any]], rows: list[list[int]],
+              runner: _Runner, chunksize: int, max_workers: int | None) -> None:
+    if spec.kind == "serial":
+        runner.serial(_tasks(f, params, rows, 1, chunksize))
+        return
+    if spec.kind == "local" or isinstance(spec.obj, cf.ProcessPoolExecutor):
+        _check_picklable(f)
+    if spec.kind == "object":
+        workers = getattr(spec.obj, "_max_workers", None) or os.cpu_count() or 1
+        runner.pool(spec.obj, _tasks(f, params, rows, workers, chunksize))
+        return
+    if spec.kind == "local":
+        workers = spec.workers or max_workers or os.cpu_count() or 1
+        pool = process_pool(workers)
         try:
-            if executor == "serial":
-                for chunk in chunks:
-                    for rows in chunk:
-                        record(rows, _run_one(f, params[rows[0]]))
-                    bar.update(len(chunk))
-            else:
-                owned = executor is None or executor == "process"
-                if owned or isinstance(executor, cf.ProcessPoolExecutor):
-                    _check_picklable(f)
-                pool = (
-                    cf.ProcessPoolExecutor(max_workers=max_workers or os.cpu_count())
-                    if owned
-                    else executor
-                )
-                try:
-                    futures = {}
-                    for chunk in chunks:
-                        fu = pool.submit(_run_chunk, f, [params[rows[0]] for rows in chunk])
-                        futures[fu] = chunk
-                    for fu in _as_completed(list(futures)):
-                        chunk = futures[fu]
-                        try:
-                            results = fu.result()
-                        except (pickle.PicklingError, AttributeError) as exc:
-                            raise ValueError(
-                                f"could not send the model to the executor ({exc}); a process "
-                                "pool needs a picklable f (a module-level function or a "
-                                "picklable callable object), or use executor='serial'"
-                            ) from exc
-                        for rows, out in zip(chunk, results, strict=True):
-                            record(rows, out)
-                        bar.update(len(chunk))
-                finally:
-                    if owned:
-                        pool.shutdown(wait=True, cancel_futures=True)
-        finally:
-            if outer is None:
-                bar.close()
-    if failed_now:
-        kinds: dict[str, int] = {}
-        for etype, _, _ in failed_now:
-            kinds[str(etype)] = kinds.get(str(etype), 0) + 1
-        etype, emsg, p0 = failed_now[0]
-        logger.warning("model %s: %d of %d computed evaluations failed (%s); first: %s; "
-                       "params=%r", mid, len(failed_now), n_computed,
-                       ", ".join(f"{c} x {k}" for k, c in sorted(kinds.items())),
-                       " ".join(str(emsg).split())[:160], p0)
-
-    return _assemble(outcomes, params, inputs, names, mid, n_computed, n_from_store)
+            runner.pool(pool, _tasks(f, params, rows, workers, chunksize))
+        except BaseException:
+            shutdown_pool(pool, interrupted=True)
+            raise
+        shutdown_pool(pool)
+        return
+    with open_executor(spec) as client:
+        workers = len(getattr(client, "nthreads", dict)() or {}) or 1
+        runner.pool(client, _tasks(f, params, rows, workers, chunksize))
 
 
 def _assemble(
@@ -523,7 +602,7 @@ def _assemble(
     for i, o in enumerate(outcomes):
         if o is None:  # pragma: no cover - internal invariant
             raise RuntimeError(f"row {i} was never evaluated")
-        ok, y, etype, emsg, _ = o
+        ok, y, etype, emsg = o[:4]
         if ok:
             outputs[i] = y
         else:
