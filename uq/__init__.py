@@ -13,18 +13,18 @@ Reference problems with analytic answers are in :mod:`uq.benchmarks`.
 
 Examples
 --------
->>> import uq
->>> from uq.benchmarks import ISHIGAMI, ishigami
->>> design = uq.saltelli_design(ISHIGAMI.problem, 256, seed=1)           # sample
->>> ev = uq.evaluate(ishigami, design, executor="serial", progress=False)  # evaluate
->>> res = uq.analyze_sobol(ISHIGAMI.problem, ev, seed=2)                  # analyse
+>>> from foldq import uq
+>>> from foldq.uq.benchmarks import ISHIGAMI, ishigami
+>>> design = uq.saltelli_design(ISHIGAMI.problem, 256, seed=1, replicates=16)  # sample
+>>> ev = uq.evaluate(ishigami, design, executor="serial", progress=False)      # evaluate
+>>> res = uq.analyze_sobol(ISHIGAMI.problem, ev, replicates=16)               # analyse
 >>> bool(abs(res.S1[1] - ISHIGAMI.S1[1]) <= res.S1_ci[1])
 True
 >>> store = uq.MemoryStore()
 >>> seq = uq.sobol(ishigami, ISHIGAMI.problem, n_start=256, tol=0.3, seed=1, store=store,
 ...                executor="serial", progress=False)
 >>> seq.stopped_by, seq.n_evals, store.stats().n_total
-('tolerance', 1280, 1280)
+('tolerance', 2560, 2560)
 """
 
 from .bands import BandResult, band

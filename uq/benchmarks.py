@@ -52,6 +52,8 @@ __all__ = [
     "linear_problem",
     "LINEAR_MEAN",
     "LINEAR_SD",
+    "ishigami_array",
+    "sobol_g_array",
 ]
 
 
@@ -181,3 +183,21 @@ def linear(x1: float, x2: float) -> float:
 def linear_problem() -> Problem:
     """``x1 ~ N(0.5, 1)``, ``x2 ~ U(0, 1)``."""
     return Problem(inputs=[Input("x1", normal(0.5, 1.0)), Input("x2", uniform(0.0, 1.0))])
+
+
+# --- vectorised forms (for benchmarks and tests that evaluate whole designs at once) -----
+
+
+def ishigami_array(x: np.ndarray, a: float = 7.0, b: float = 0.1) -> np.ndarray:
+    """Ishigami function on an array ``x`` of shape (n, 3); returns shape (n,)."""
+    x = np.asarray(x, dtype=float)
+    return np.sin(x[:, 0]) + a * np.sin(x[:, 1]) ** 2 + b * x[:, 2] ** 4 * np.sin(x[:, 0])
+
+
+def sobol_g_array(x: np.ndarray, a: Sequence[float] = SOBOL_G_A) -> np.ndarray:
+    """Sobol' G function on an array ``x`` of shape (n, len(a)); returns shape (n,)."""
+    a = _check_a(a)
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 2 or x.shape[1] != a.size:
+        raise ValueError(f"x must have shape (n, {a.size}), got {x.shape}")
+    return np.prod((np.abs(4.0 * x - 2.0) + a) / (1.0 + a), axis=1)

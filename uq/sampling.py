@@ -43,6 +43,8 @@ __all__ = [
     "DESIGNS",
     "make_design",
     "seed_to_int",
+    "replicate_seeds",
+    "SALTELLI_SAMPLERS",
 ]
 
 
@@ -203,36 +205,114 @@ def lhs_design(problem: Problem, n: int, seed: int | np.random.Generator | None 
     return _make(problem, unit, "lhs")
 
 
-def saltelli_design(problem: Problem, n_base: int, seed: int, skip: int = 0) -> Design:
-    """Saltelli design for first- and total-order indices (SALib, no second order).
+SALTELLI_SAMPLERS = ("sobol", "random")
+"""Base samplers of :func:`saltelli_design`."""
+
+
+def replicate_seeds(seed: int, replicates: int) -> tuple[int, ...]:
+    """Independent scrambling seeds of the ``replicates`` randomised-QMC replicates.
+
+    One replicate keeps ``seed`` itself (the single-scramble design); more replicates draw
+    their seeds from ``np.random.default_rng([seed, r])``, so replicate ``r`` is the same
+    whatever the number of replicates after it.
+    """
+    if replicates == 1:
+        return (int(seed),)
+    return tuple(
+        int(np.random.default_rng([seed, r]).integers(1, 2**31 - 1)) for r in range(replicates)
+    )
+
+
+def _saltelli_blocks(base: np.ndarray) -> np.ndarray:
+    """Blocks (A, AB_1 .. AB_d, B) from base points ``(N, 2 d)``, shape ``(N, d + 2, d)``."""
+    n, two_d = base.shape
+    d = two_d // 2
+    a, b = base[:, :d], base[:, d:]
+    blocks = np.repeat(a[:, None, :], d + 2, axis=1)
+    idx = np.arange(d)
+    blocks[:, 1 + idx, idx] = b[:, idx]
+    blocks[:, d + 1, :] = b
+    return blocks
+
+
+def _check_saltelli_args(n_base: int, seed: int, skip: int, replicates: int, sampler: str) -> int:
+    n_base = _check_n(n_base, "n_base")
+    if isinstance(replicates, bool) or not isinstance(replicates, (int, np.integer)) or (
+        replicates < 1
+    ):
+        raise ValueError(f"replicates must be an integer >= 1, got {replicates!r}")
+    if sampler not in SALTELLI_SAMPLERS:
+        raise ValueError(f"sampler must be one of {SALTELLI_SAMPLERS}, got {sampler!r}")
+    m, rem = divmod(n_base, int(replicates))
+    if rem or m & (m - 1):
+        raise ValueError(
+            f"n_base must be replicates x a power of 2 (replicates={replicates}), got {n_base}"
+        )
+    if skip < 0 or skip % replicates or (skip and (skip // replicates) & (skip // replicates - 1)):
+        raise ValueError(f"skip must be 0 or replicates x a power of 2, got {skip}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(
+            f"seed must be an int >= 0 (the same seed continues the sequence), got {seed!r}"
+        )
+    return n_base
+
+
+def saltelli_design(
+    problem: Problem,
+    n_base: int,
+    seed: int,
+    skip: int = 0,
+    *,
+    replicates: int = 1,
+    sampler: str = "sobol",
+) -> Design:
+    """Saltelli design for first- and total-order indices (no second order).
 
     Parameters
     ----------
     problem : Problem
     n_base : int
         Number of base points ``N``; the design has ``N * (d + 2)`` rows, in blocks of
-        ``d + 2`` rows per base point (A, AB_1 .. AB_d, B). A power of 2.
+        ``d + 2`` rows per base point (A, AB_1 .. AB_d, B), the row layout of SALib.
+        ``replicates`` x a power of 2.
     seed : int
-        Seed of the Sobol' scrambling. The *same* seed must be used for the continuation.
+        Seed of the scrambling (or of the pseudo-random points). The *same* seed must be
+        used for the continuation.
     skip : int
         Number of base points already used: ``saltelli_design(p, N, s, skip=N)`` gives the
         next ``N`` base points, so ``concat(design(N), design(N, skip=N))`` equals
-        ``design(2N)`` row for row.
+        ``design(2N)`` row for row (also with replicates).
+    replicates : int
+        Number ``R`` of independently scrambled Sobol' sequences (randomised QMC). Block
+        ``b`` belongs to replicate ``b % R`` (replicates interleaved, so that the
+        continuation property above holds); each replicate holds ``N / R`` base points.
+        ``R = 1`` is SALib's design (one scrambled sequence, seeded with ``seed``).
+    sampler : {"sobol", "random"}
+        Base points from scrambled Sobol' sequences (SALib's sampler) or pseudo-random
+        (plain Monte Carlo, ``default_rng(seed)``; the first ``skip + N`` draws).
     """
-    n_base = _check_n(n_base, "n_base")
-    if n_base & (n_base - 1):
-        raise ValueError(f"n_base must be a power of 2, got {n_base}")
-    if skip < 0 or (skip and skip & (skip - 1)):
-        raise ValueError(f"skip must be 0 or a power of 2, got {skip}")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(
-            f"seed must be an int >= 0 (the same seed continues the sequence), got {seed!r}"
-        )
-    seed = int(seed)
-    unit = salib_sobol.sample(
-        problem.to_salib(), n_base, calc_second_order=False, skip_values=int(skip), seed=seed
+    n_base = _check_saltelli_args(n_base, seed, skip, replicates, sampler)
+    seed, r = int(seed), int(replicates)
+    d = problem.dimension
+    m, skip_r = n_base // r, int(skip) // r
+    if sampler == "random":
+        base = np.random.default_rng(seed).random((skip + n_base, 2 * d))[skip:]
+        unit = _saltelli_blocks(base).reshape(-1, d)
+    else:
+        parts = []
+        for s in replicate_seeds(seed, r):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)
+                u = salib_sobol.sample(
+                    problem.to_salib(), m, calc_second_order=False, skip_values=skip_r, seed=s
+                )
+            parts.append(u.reshape(m, d + 2, d))
+        # interleave: base point i of replicate k is block i * R + k
+        unit = np.stack(parts, axis=1).reshape(-1, d)
+    return _make(
+        problem, unit, "saltelli", n_base=n_base, skip=int(skip), seed=seed, replicates=r,
+        sampler=sampler,
     )
-    return _make(problem, unit, "saltelli", n_base=n_base, skip=int(skip), seed=seed)
 
 
 def chaospy_design(

@@ -1,13 +1,24 @@
 """Variance-based (Sobol') sensitivity indices with the Saltelli design, run sequentially.
 
-:func:`sobol` samples a Saltelli design (SALib, first and total indices only, ``N (d + 2)``
-runs), evaluates it through :func:`uq.evaluate.evaluate` and analyses it with
-:func:`SALib.analyze.sobol.analyze` (Saltelli 2010 estimators, bootstrap CIs). While any CI
-half-width is >= ``tol`` it doubles ``N`` by *continuing* the scrambled Sobol' sequence (same
-scrambling seed, ``skip_values = N``): the extended design's first rows are the previous design,
-so every earlier run is reused and only the new ``N (d + 2)`` points are computed. It stops
-with ``stopped_by="tolerance"`` when all half-widths are below ``tol``, or
+:func:`sobol` samples a Saltelli design (first and total indices only, ``N (d + 2)`` runs),
+evaluates it through :func:`uq.evaluate.evaluate` and analyses it with the Saltelli 2010
+estimators (those of :func:`SALib.analyze.sobol.analyze`, to which the point estimates are
+identical). While any CI half-width is >= ``tol`` it doubles ``N`` by *continuing* the
+sequences (same seeds, ``skip = N``): the extended design's first rows are the previous
+design, so every earlier run is reused and only the new ``N (d + 2)`` points are computed. It
+stops with ``stopped_by="tolerance"`` when all half-widths are below ``tol``, or
 ``stopped_by="budget"`` when doubling again would exceed ``max_evals``.
+
+Confidence intervals
+--------------------
+Scrambled Sobol' points are not independent, so a bootstrap that resamples them as if they
+were overstates the error of a quasi-random design by one to two orders of magnitude. The
+default design is therefore *randomised QMC*: ``R`` independently scrambled Sobol'
+sequences (``replicates``, default 16). The indices are estimated from all blocks pooled; the
+CI half-width is ``t_{R-1} * sd(S_r) / sqrt(R)`` from the spread of the ``R`` per-replicate
+estimates ``S_r`` (Owen 2013, *Monte Carlo theory, methods and examples*, ch. 17 "Randomized
+QMC"; L'Ecuyer & Lemieux 2002). The bootstrap (SALib's, ``z * bootstrap sd``) is kept for
+plain Monte Carlo designs (``design="random"``), whose points are independent.
 
 :func:`analyze_sobol` is the analysis-only path for precomputed outputs; it never calls the
 model.
@@ -27,16 +38,17 @@ from __future__ import annotations
 import logging
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 import pandas as pd
 from SALib.analyze import sobol as salib_analyze
+from scipy import stats
 
 from .evaluate import Evaluation, evaluate
 from .problem import Problem
-from .sampling import saltelli_design, seed_to_int
+from .sampling import SALTELLI_SAMPLERS, saltelli_design, seed_to_int
 from .store import RunStore
 
 logger = logging.getLogger(__name__)
@@ -44,6 +56,8 @@ logger = logging.getLogger(__name__)
 __all__ = ["SobolResult", "sobol", "analyze_sobol"]
 
 _ON_FAILURE = ("drop", "raise")
+DEFAULT_REPLICATES = 16
+"""Default number of independent scrambles of the sequential driver."""
 
 
 @dataclass(frozen=True)
@@ -56,7 +70,8 @@ class SobolResult:
     S1, ST : ndarray, shape (d,)
         First-order and total indices.
     S1_ci, ST_ci : ndarray, shape (d,)
-        Half-widths of the ``conf_level`` bootstrap CIs (``z * bootstrap sd``, SALib).
+        Half-widths of the ``conf_level`` CIs: from the replicate spread
+        (``ci_method="replicates"``) or the bootstrap (``"bootstrap"``, ``z * bootstrap sd``).
     n_base : int
         Number of Saltelli base points ``N`` used in the analysis (after dropping blocks).
     n_evals : int
@@ -73,6 +88,9 @@ class SobolResult:
         Scrambling seed of the design (reuse it to extend the study).
     history : tuple of dict
         Per stage: ``n_base``, ``n_evals``, ``max_halfwidth``.
+    ci_method : {"replicates", "bootstrap"}
+    replicates : int
+        Number of independent randomised-QMC replicates (1 for the bootstrap).
     """
 
     names: tuple[str, ...]
@@ -89,6 +107,8 @@ class SobolResult:
     conf_level: float = 0.95
     seed: int | None = None
     history: tuple[dict[str, Any], ...] = field(default_factory=tuple)
+    ci_method: str = "bootstrap"
+    replicates: int = 1
 
     @property
     def max_halfwidth(self) -> float:
@@ -119,6 +139,8 @@ class SobolResult:
             "conf_level": self.conf_level,
             "seed": self.seed,
             "history": list(self.history),
+            "ci_method": self.ci_method,
+            "replicates": self.replicates,
         }
 
 
@@ -136,12 +158,91 @@ def _select_output(y: np.ndarray, output: int | None) -> np.ndarray:
     raise ValueError(f"outputs must have shape (n,) or (n, k), got {y.shape}")
 
 
+def _saltelli(blocks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Saltelli 2010 estimators of (S1, ST) from output blocks ``(N, d + 2)``.
+
+    Outputs are standardised over all blocks first, as SALib does, so the estimates equal
+    :func:`SALib.analyze.sobol.analyze` on the same outputs.
+    """
+    sd = blocks.std()
+    if not sd > 0:
+        d = blocks.shape[1] - 2
+        return np.zeros(d), np.zeros(d)
+    y = (blocks - blocks.mean()) / sd
+    a, ab, b = y[:, 0:1], y[:, 1:-1], y[:, -1:]
+    var = np.var(np.concatenate([a, b]))
+    s1 = np.mean(b * (ab - a), axis=0) / var
+    st = 0.5 * np.mean((a - ab) ** 2, axis=0) / var
+    return s1, st
+
+
+def _failure_mask(
+    y: np.ndarray, failed: np.ndarray | None, rows: int, on_failure: str
+) -> tuple[np.ndarray, int]:
+    """Mask of the Saltelli blocks containing a failure, and the number of failed rows."""
+    bad = ~np.isfinite(y)
+    if failed is not None:
+        failed = np.asarray(failed, dtype=bool)
+        if failed.shape != y.shape:
+            raise ValueError(f"failed must have shape {y.shape}, got {failed.shape}")
+        bad |= failed
+    n_failed = int(bad.sum())
+    blocks_bad = bad.reshape(-1, rows).any(axis=1)
+    if n_failed:
+        n_dropped = int(blocks_bad.sum())
+        if on_failure == "raise":
+            raise ValueError(
+                f"{n_failed} of {y.size} evaluations failed (in {n_dropped} Saltelli blocks); "
+                "use on_failure='drop' to drop those blocks"
+            )
+        logger.warning(
+            "analyze_sobol: %d failed evaluations, dropping %d of %d Saltelli blocks",
+            n_failed, n_dropped, blocks_bad.size,
+        )
+    return blocks_bad, n_failed
+
+
+def _replicate_ci(
+    blocks: np.ndarray, labels: np.ndarray, replicates: int, conf_level: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """t-interval half-widths of (S1, ST) from the spread of the per-replicate estimates."""
+    est = []
+    for r in range(replicates):
+        mine = blocks[labels == r]
+        if mine.shape[0] < 2:
+            raise ValueError(
+                f"replicate {r} has {mine.shape[0]} complete Saltelli blocks; need at least 2"
+            )
+        est.append(np.concatenate(_saltelli(mine)))
+    est = np.asarray(est)
+    t = stats.t.ppf(0.5 + conf_level / 2, df=replicates - 1)
+    hw = t * est.std(axis=0, ddof=1) / np.sqrt(replicates)
+    d = blocks.shape[1] - 2
+    return hw[:d], hw[d:]
+
+
+def _check_analysis_args(
+    num_resamples: int, conf_level: float, on_failure: str, replicates: int | None
+) -> None:
+    if on_failure not in _ON_FAILURE:
+        raise ValueError(f"on_failure must be one of {_ON_FAILURE}, got {on_failure!r}")
+    if not 0 < conf_level < 1:
+        raise ValueError(f"conf_level must be in (0, 1), got {conf_level!r}")
+    if isinstance(num_resamples, bool) or not isinstance(num_resamples, int) or num_resamples < 2:
+        raise ValueError(f"num_resamples must be an integer >= 2, got {num_resamples!r}")
+    if replicates is not None and (
+        isinstance(replicates, bool) or not isinstance(replicates, int) or replicates < 2
+    ):
+        raise ValueError(f"replicates must be None or an integer >= 2, got {replicates!r}")
+
+
 def analyze_sobol(
     problem: Problem,
     outputs: Evaluation | np.ndarray,
     *,
     failed: np.ndarray | None = None,
     output: int | None = None,
+    replicates: int | None = None,
     num_resamples: int = 200,
     conf_level: float = 0.95,
     seed: int | np.random.Generator | None = None,
@@ -158,8 +259,13 @@ def analyze_sobol(
         Failure mask (default: from the Evaluation, or the NaN rows).
     output : int, optional
         Column to analyse for a multi-output model.
+    replicates : int, optional
+        For a randomised-QMC design (``saltelli_design(..., replicates=R)``): ``R``; block
+        ``b`` belongs to replicate ``b % R`` and the CIs come from the replicate spread
+        (t-interval). None (default): bootstrap CIs, which are valid for plain Monte Carlo
+        designs (``sampler="random"``) and far too wide for a single scrambled sequence.
     num_resamples : int
-        Bootstrap resamples for the CIs.
+        Bootstrap resamples for the CIs (bootstrap only).
     conf_level : float
         CI level in (0, 1).
     seed : int, Generator or None
@@ -167,72 +273,90 @@ def analyze_sobol(
     on_failure : {"drop", "raise"}
         See the module docstring.
     """
-    if on_failure not in _ON_FAILURE:
-        raise ValueError(f"on_failure must be one of {_ON_FAILURE}, got {on_failure!r}")
-    if not 0 < conf_level < 1:
-        raise ValueError(f"conf_level must be in (0, 1), got {conf_level!r}")
-    if isinstance(num_resamples, bool) or not isinstance(num_resamples, int) or num_resamples < 2:
-        raise ValueError(f"num_resamples must be an integer >= 2, got {num_resamples!r}")
+    _check_analysis_args(num_resamples, conf_level, on_failure, replicates)
+    _check_independent(problem)
     if isinstance(outputs, Evaluation):
         failed = outputs.failed if failed is None else failed
         outputs = outputs.outputs
     y = _select_output(np.asarray(outputs, dtype=float), output)
-    d = problem.dimension
-    rows = d + 2
+    rows = problem.dimension + 2
     if y.size == 0 or y.size % rows:
         raise ValueError(
             f"outputs must have N * (d + 2) = N * {rows} rows (a Saltelli design without "
             f"second order), got {y.size}"
         )
-    bad = ~np.isfinite(y)
-    if failed is not None:
-        failed = np.asarray(failed, dtype=bool)
-        if failed.shape != y.shape:
-            raise ValueError(f"failed must have shape {y.shape}, got {failed.shape}")
-        bad |= failed
-    n_failed = int(bad.sum())
-    blocks_bad = bad.reshape(-1, rows).any(axis=1)
-    n_dropped = int(blocks_bad.sum())
-    if n_failed:
-        if on_failure == "raise":
-            raise ValueError(
-                f"{n_failed} of {y.size} evaluations failed (in {n_dropped} Saltelli blocks); "
-                "use on_failure='drop' to drop those blocks"
-            )
-        logger.warning(
-            "analyze_sobol: %d failed evaluations, dropping %d of %d Saltelli blocks",
-            n_failed,
-            n_dropped,
-            blocks_bad.size,
-        )
-    y_ok = y.reshape(-1, rows)[~blocks_bad].ravel()
-    n_base = y_ok.size // rows
+    blocks_bad, n_failed = _failure_mask(y, failed, rows, on_failure)
+    blocks = y.reshape(-1, rows)[~blocks_bad]
+    n_base = blocks.shape[0]
     if n_base < 2:
         raise ValueError(f"only {n_base} complete Saltelli blocks left; need at least 2")
+    s1, st = _saltelli(blocks)
+    if replicates is not None:
+        labels = (np.arange(blocks_bad.size) % replicates)[~blocks_bad]
+        s1_ci, st_ci = _replicate_ci(blocks, labels, replicates, conf_level)
+    else:
+        s1_ci, st_ci = _bootstrap_ci(problem, blocks, num_resamples, conf_level, seed)
+    return SobolResult(
+        names=problem.names,
+        S1=s1,
+        ST=st,
+        S1_ci=s1_ci,
+        ST_ci=st_ci,
+        n_base=n_base,
+        n_evals=int(y.size),
+        n_failed=n_failed,
+        n_blocks_dropped=int(blocks_bad.sum()),
+        conf_level=float(conf_level),
+        ci_method="bootstrap" if replicates is None else "replicates",
+        replicates=1 if replicates is None else int(replicates),
+    )
+
+
+def _bootstrap_ci(
+    problem: Problem,
+    blocks: np.ndarray,
+    num_resamples: int,
+    conf_level: float,
+    seed: int | np.random.Generator | None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """SALib's bootstrap half-widths (``z * sd`` over resampled blocks)."""
     # SALib treats seed=0 as "no seed" (global generator), so always pass an int >= 1.
     boot_seed = int(np.random.default_rng(seed).integers(1, 2**62))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         si = salib_analyze.analyze(
             problem.to_salib(),
-            y_ok,
+            blocks.ravel(),
             calc_second_order=False,
             num_resamples=num_resamples,
             conf_level=conf_level,
             seed=boot_seed,
         )
-    return SobolResult(
-        names=problem.names,
-        S1=np.asarray(si["S1"], dtype=float),
-        ST=np.asarray(si["ST"], dtype=float),
-        S1_ci=np.asarray(si["S1_conf"], dtype=float),
-        ST_ci=np.asarray(si["ST_conf"], dtype=float),
-        n_base=n_base,
-        n_evals=int(y.size),
-        n_failed=n_failed,
-        n_blocks_dropped=n_dropped,
-        conf_level=float(conf_level),
-    )
+    return np.asarray(si["S1_conf"], dtype=float), np.asarray(si["ST_conf"], dtype=float)
+
+
+def _check_independent(problem: Problem) -> None:
+    if getattr(problem, "dependent", False):
+        raise ValueError(
+            "Sobol' indices need independent inputs, but the problem has a dependence "
+            "structure: use uq.shapley_effects (or grouped indices) for dependent inputs, or "
+            "problem.independent() to ignore the dependence"
+        )
+
+
+def _resolve_replicates(design: str, replicates: int | None, n_start: int) -> int | None:
+    """Replicates of the sequential driver (None = bootstrap on a Monte Carlo design)."""
+    if design not in SALTELLI_SAMPLERS:
+        raise ValueError(f"design must be one of {SALTELLI_SAMPLERS}, got {design!r}")
+    if design == "random":
+        if replicates is not None:
+            raise ValueError("replicates applies to design='sobol' only (random uses bootstrap)")
+        return None
+    if replicates is None:
+        return max(2, min(DEFAULT_REPLICATES, n_start // 2))
+    if isinstance(replicates, bool) or not isinstance(replicates, int) or replicates < 2:
+        raise ValueError(f"replicates must be an integer >= 2, got {replicates!r}")
+    return replicates
 
 
 def sobol(
@@ -240,11 +364,13 @@ def sobol(
     problem: Problem,
     n_start: int = 256,
     tol: float = 0.05,
-    max_evals: int = 20_000,
+    max_evals: int = 50_000,
     seed: int | np.random.Generator | None = None,
     store: RunStore | None = None,
     executor: Any = None,
     *,
+    design: str = "sobol",
+    replicates: int | None = None,
     progress: bool = True,
     model_id: str | None = None,
     output: int | None = None,
@@ -261,7 +387,8 @@ def sobol(
         Model ``f(**params) -> float`` (or 1-D array, then choose ``output``).
     problem : Problem
     n_start : int
-        Initial number of base points ``N`` (a power of 2); each stage doubles it.
+        Initial number of base points ``N`` (``replicates`` x a power of 2); each stage
+        doubles it.
     tol : float
         Target CI half-width for every S1 and ST (> 0).
     max_evals : int
@@ -272,53 +399,52 @@ def sobol(
     store, executor
         Passed to :func:`uq.evaluate.evaluate`; with a store, a rerun or a larger
         ``max_evals`` reuses every stored run.
+    design : {"sobol", "random"}
+        Randomised QMC (``replicates`` independently scrambled Sobol' sequences, CIs from
+        the replicate spread) or plain Monte Carlo (bootstrap CIs).
+    replicates : int, optional
+        Number of scrambles ``R >= 2`` (design "sobol"); default ``min(16, n_start // 2)``.
+        16 rather than fewer: the t-interval then has 15 degrees of freedom, so a stage
+        whose half-width happens to be small (and stops the run) is rarer.
     progress, model_id, chunksize
         Passed to :func:`uq.evaluate.evaluate`.
     output, num_resamples, conf_level, on_failure
         Passed to :func:`analyze_sobol`.
     """
-    d = problem.dimension
-    rows = d + 2
+    rows = problem.dimension + 2
     if isinstance(n_start, bool) or not isinstance(n_start, int) or n_start < 2:
         raise ValueError(f"n_start must be an integer >= 2, got {n_start!r}")
-    if n_start & (n_start - 1):
-        raise ValueError(f"n_start must be a power of 2, got {n_start}")
     if not (isinstance(tol, (int, float)) and tol > 0):
         raise ValueError(f"tol must be > 0, got {tol!r}")
+    reps = _resolve_replicates(design, replicates, n_start)
+    per = n_start // (reps or 1)
+    if n_start % (reps or 1) or per & (per - 1) or (reps and per < 2):
+        raise ValueError(
+            f"n_start must be replicates x a power of 2 (>= 2 per replicate; replicates="
+            f"{reps or 1}), got {n_start}"
+        )
     if n_start * rows > max_evals:
         raise ValueError(
             f"max_evals={max_evals} is below the first stage's n_start * (d + 2) = "
             f"{n_start * rows} evaluations"
         )
-    if on_failure not in _ON_FAILURE:
-        raise ValueError(f"on_failure must be one of {_ON_FAILURE}, got {on_failure!r}")
+    _check_analysis_args(num_resamples, conf_level, on_failure, reps)
+    _check_independent(problem)
     seed_int = seed_to_int(seed)
     boot_seed = int(np.random.default_rng([seed_int, 1]).integers(1, 2**62))
 
-    def run(design: Any) -> Evaluation:
-        return evaluate(
-            f,
-            design,
-            executor=executor,
-            store=store,
-            progress=progress,
-            model_id=model_id,
-            chunksize=chunksize,
-        )
+    def run(n: int, skip: int) -> Evaluation:
+        plan = saltelli_design(problem, n, seed_int, skip, replicates=reps or 1, sampler=design)
+        return evaluate(f, plan, executor=executor, store=store, progress=progress,
+                        model_id=model_id, chunksize=chunksize)
 
     n_base = n_start
-    ev = run(saltelli_design(problem, n_base, seed_int))
+    ev = run(n_base, 0)
     history: list[dict[str, Any]] = []
     while True:
-        res = analyze_sobol(
-            problem,
-            ev,
-            output=output,
-            num_resamples=num_resamples,
-            conf_level=conf_level,
-            seed=boot_seed,
-            on_failure=on_failure,
-        )
+        res = analyze_sobol(problem, ev, output=output, replicates=reps,
+                            num_resamples=num_resamples, conf_level=conf_level, seed=boot_seed,
+                            on_failure=on_failure)
         hw = res.max_halfwidth
         history.append({"n_base": n_base, "n_evals": ev.n, "max_halfwidth": hw})
         logger.info("sobol: N=%d, %d evaluations, max CI half-width %.4g", n_base, ev.n, hw)
@@ -328,21 +454,7 @@ def sobol(
         if 2 * n_base * rows > max_evals:
             stopped_by = "budget"
             break
-        ev = ev.concat(run(saltelli_design(problem, n_base, seed_int, skip=n_base)))
+        ev = ev.concat(run(n_base, n_base))
         n_base *= 2
-    return SobolResult(
-        names=res.names,
-        S1=res.S1,
-        ST=res.ST,
-        S1_ci=res.S1_ci,
-        ST_ci=res.ST_ci,
-        n_base=res.n_base,
-        n_evals=res.n_evals,
-        n_failed=res.n_failed,
-        n_blocks_dropped=res.n_blocks_dropped,
-        stopped_by=stopped_by,
-        tol=float(tol),
-        conf_level=res.conf_level,
-        seed=seed_int,
-        history=tuple(history),
-    )
+    return replace(res, stopped_by=stopped_by, tol=float(tol), seed=seed_int,
+                   history=tuple(history))
