@@ -135,3 +135,170 @@ def test_two_processes_write_one_store(tmp_path):
     assert s.stats().per_model == {"model-A": (300, 0), "model-B": (300, 0), "shared": (50, 0)}
     assert s.integrity_check() == "ok"
     assert sorted(r.output for r in s.records("model-A")) == [float(i) for i in range(300)]
+
+
+# ------------------------------------------------------------------ hostile files
+import sqlite3  # noqa: E402
+
+from foldq.uq import StoreError, StoreUnavailable, evaluate  # noqa: E402
+from foldq.uq.store import check_store_file  # noqa: E402
+
+
+def _snapshot(folder: Path) -> dict:
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file()}
+
+
+def _one_line_naming(exc, path):
+    msg = str(exc.value)
+    assert "\n" not in msg and str(path) in msg, msg
+    return msg
+
+
+@pytest.mark.parametrize("content, text", [
+    (b'[study]\nkind = "uq_fold"\n', "not an SQLite database"),
+    (b"sample,h_gel\n1,0.6\n", "not an SQLite database"),
+    (bytes(range(256)) * 8, "not an SQLite database"),
+    (b"SQLite format 3\x00" + b"\x10\x00", "truncated"),
+])
+def test_non_sqlite_or_short_file_is_refused_unchanged(tmp_path, content, text):
+    path = tmp_path / "runs.sqlite"
+    path.write_bytes(content)
+    for opener in (SQLiteStore, check_store_file):
+        with pytest.raises(StoreError) as info:
+            opener(path)
+        assert text in _one_line_naming(info, path)
+    assert _snapshot(tmp_path) == {"runs.sqlite": content}
+
+
+def _filled(path: Path, n: int = 400) -> None:
+    st = SQLiteStore(path)
+    for i in range(n):
+        st.put("m@1", {"i": i, "pad": "x" * 200}, output=float(i))
+    st.close()
+    conn = sqlite3.connect(path)
+    conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+    conn.execute("PRAGMA journal_mode = DELETE")
+    conn.close()
+
+
+def test_truncated_store_is_refused(tmp_path):
+    path = tmp_path / "runs.sqlite"
+    _filled(path)
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+    with pytest.raises(StoreError) as info:
+        SQLiteStore(path)
+    assert "truncated" in _one_line_naming(info, path)
+
+
+def test_corrupted_pages_are_damage_naming_the_file(tmp_path):
+    path = tmp_path / "runs.sqlite"
+    _filled(path)
+    data = bytearray(path.read_bytes())
+    page = int.from_bytes(data[16:18], "big")
+    for p in range(2, len(data) // page):  # garble every page after the schema page
+        data[p * page : p * page + 64] = b"\xff" * 64
+    path.write_bytes(bytes(data))
+    with pytest.raises(StoreError) as info:
+        SQLiteStore(path, check=True)
+    assert "damaged" in _one_line_naming(info, path)
+    with pytest.raises(StoreError) as info:
+        SQLiteStore(path).records()
+    assert "damaged" in _one_line_naming(info, path)
+
+
+def _foreign(path: Path) -> None:
+    conn = sqlite3.connect(path)
+    conn.execute("CREATE TABLE users (id INTEGER PRIMARY KEY, name TEXT)")
+    conn.execute("INSERT INTO users VALUES (1, 'ada')")
+    conn.commit()
+    conn.close()
+
+
+@pytest.mark.parametrize("make", ["foreign", "foreign-evaluations", "newer", "app-id"])
+def test_foreign_database_gets_no_tables_and_keeps_its_journal(tmp_path, make):
+    path = tmp_path / "app.db"
+    if make == "foreign":
+        _foreign(path)
+    else:
+        conn = sqlite3.connect(path)
+        if make == "foreign-evaluations":  # same table name, another schema
+            conn.execute("CREATE TABLE evaluations (id INTEGER, score REAL)")
+        elif make == "newer":
+            conn.execute("CREATE TABLE foldq_meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
+            conn.execute("INSERT INTO foldq_meta VALUES ('application', 'foldq.uq.store'), "
+                         "('schema_version', '9')")
+        else:
+            conn.execute("PRAGMA application_id = 1234")
+        conn.commit()
+        conn.close()
+    before = _snapshot(tmp_path)
+    with pytest.raises(StoreError) as info:
+        SQLiteStore(path)
+    msg = _one_line_naming(info, path)
+    assert ("newer" in msg) if make == "newer" else ("another application" in msg)
+    assert _snapshot(tmp_path) == before  # no table added, no -wal/-shm files left
+    conn = sqlite3.connect(path)
+    assert conn.execute("PRAGMA journal_mode").fetchone()[0] == "delete"
+    conn.close()
+
+
+def test_store_of_the_first_layout_is_adopted(tmp_path):
+    path = tmp_path / "old.sqlite"
+    conn = sqlite3.connect(path)
+    conn.executescript("""CREATE TABLE evaluations (key TEXT PRIMARY KEY, model_id TEXT NOT NULL,
+        params TEXT NOT NULL, ok INTEGER NOT NULL, output TEXT, error_type TEXT,
+        error_message TEXT, duration REAL NOT NULL, created REAL NOT NULL);""")
+    conn.close()
+    st = SQLiteStore(path)
+    st.put("m@1", {"x": 1.0}, output=2.5)
+    assert st.get("m@1", {"x": 1.0}).output == 2.5
+    st.close()
+    conn = sqlite3.connect(path)
+    meta = dict(conn.execute("SELECT key, value FROM foldq_meta"))
+    assert meta == {"application": "foldq.uq.store", "schema_version": "1"}
+
+
+def test_new_store_records_schema_version_and_application_id(tmp_path):
+    path = tmp_path / "new.sqlite"
+    SQLiteStore(path).close()
+    conn = sqlite3.connect(path)
+    assert conn.execute("PRAGMA application_id").fetchone()[0] == 0x666F6C64
+    assert dict(conn.execute("SELECT key, value FROM foldq_meta"))["schema_version"] == "1"
+
+
+def test_check_store_file_creates_nothing(tmp_path):
+    check_store_file(tmp_path / "absent.sqlite")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_lock_held_by_another_process_is_a_clear_busy_error(tmp_path):
+    path = tmp_path / "runs.sqlite"
+    SQLiteStore(path).close()
+    holder = sqlite3.connect(path, isolation_level=None)
+    holder.execute("BEGIN EXCLUSIVE")
+    try:
+        st = SQLiteStore(path, timeout=0.2)
+        with pytest.raises(StoreUnavailable) as info:
+            st.put("m@1", {"x": 1.0}, output=1.0)
+        assert "locked by another process" in _one_line_naming(info, path)
+    finally:
+        holder.execute("ROLLBACK")
+        holder.close()
+
+
+@pytest.mark.parametrize("output", [None, "'abc'", "[1, \"x\"]", "true"])
+def test_ok_row_with_null_or_non_numeric_output_is_damage(tmp_path, output):
+    path = tmp_path / "runs.sqlite"
+    st = SQLiteStore(path)
+    st.put("m@1", {"x": 1.0}, output=1.0)
+    st.close()
+    conn = sqlite3.connect(path)
+    conn.execute("UPDATE evaluations SET output = ?", (output,))
+    conn.commit()
+    conn.close()
+    st = SQLiteStore(path)
+    with pytest.raises(StoreError) as info:
+        evaluate(lambda x: x, [{"x": 1.0}], executor="serial", store=st, progress=False,
+                 model_id="m@1")
+    assert "stored as a success" in _one_line_naming(info, path)

@@ -57,7 +57,15 @@ from .sampling import (
     sobol_design,
 )
 from .sobol import SobolResult, analyze_sobol, sobol
-from .store import MemoryStore, Record, RunStore, SQLiteStore, StoreStats
+from .store import (
+    MemoryStore,
+    Record,
+    RunStore,
+    SQLiteStore,
+    StoreError,
+    StoreStats,
+    StoreUnavailable,
+)
 
 __all__ = [
     "BandResult",
@@ -101,4 +109,6 @@ __all__ = [
     "RunStore",
     "SQLiteStore",
     "StoreStats",
+    "StoreError",
+    "StoreUnavailable",
 ]

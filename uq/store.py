@@ -21,6 +21,7 @@ the exception type and message, so a deterministic failure is not recomputed on 
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import logging
@@ -28,13 +29,25 @@ import os
 import sqlite3
 import threading
 import time
-from collections.abc import Iterable, Mapping, Sequence
+import urllib.request
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
+
+from .storefile import (
+    APPLICATION,
+    APPLICATION_ID,
+    SCHEMA_VERSION,
+    StoreError,
+    StoreUnavailable,
+    check_header,
+    inspect_file,
+    translate,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -44,6 +57,9 @@ __all__ = [
     "RunStore",
     "MemoryStore",
     "SQLiteStore",
+    "StoreError",
+    "StoreUnavailable",
+    "check_store_file",
     "canonical_json",
     "record_key",
 ]
@@ -240,10 +256,6 @@ class RunStore:
         self._write([rec])
         return rec
 
-    def put_records(self, records: Iterable[Record]) -> None:
-        """Store several records in one transaction."""
-        self._write(list(records))
-
     def get(self, model_id: str, params: Mapping[str, Any]) -> Record | None:
         """The stored record for ``(model_id, params)``, or None."""
         return self.get_many(model_id, [params])[0]
@@ -340,6 +352,15 @@ CREATE TABLE IF NOT EXISTS evaluations (
 CREATE INDEX IF NOT EXISTS evaluations_model ON evaluations (model_id, ok);
 """
 
+# run one by one inside the caller's transaction (executescript would commit first)
+_SCHEMA_STATEMENTS = (
+    *[x.strip() for x in _SCHEMA.split(";") if x.strip()],
+    "CREATE TABLE IF NOT EXISTS foldq_meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)",
+    f"INSERT OR REPLACE INTO foldq_meta VALUES ('application', '{APPLICATION}')",
+    f"INSERT OR REPLACE INTO foldq_meta VALUES ('schema_version', '{SCHEMA_VERSION}')",
+    f"PRAGMA application_id = {APPLICATION_ID}",
+)
+
 _COLUMNS = "key, model_id, params, ok, output, error_type, error_message, duration, created"
 
 
@@ -352,40 +373,82 @@ class SQLiteStore(RunStore):
         Database file (created with its parent directory if missing).
     timeout : float
         Seconds to wait for another process's write lock (``busy_timeout``) before failing.
+    check : bool
+        Run SQLite's ``integrity_check`` when opening (reads the whole file).
+
+    Raises
+    ------
+    StoreError
+        ``path`` is not an SQLite file, is truncated or damaged, belongs to another
+        application (nothing is written to it) or has a newer schema; one line naming it.
+    StoreUnavailable
+        Another process holds the lock past ``timeout``, or the disk is full.
 
     Notes
     -----
     The database uses the WAL journal (readers never block the writer) and every ``put``
     is its own committed transaction, so a process killed mid-study loses only the
     evaluation in flight. The connection is opened lazily per process: a store object
-    pickled into another process reconnects there.
+    pickled into another process reconnects there. A stored success whose output is NULL or
+    not numeric is reported as damage (:class:`StoreError`), never read as a number.
     """
 
-    def __init__(self, path: str | os.PathLike[str], timeout: float = 60.0) -> None:
+    def __init__(self, path: str | os.PathLike[str], timeout: float = 60.0,
+                 check: bool = False) -> None:
         self.path = Path(path)
-        if timeout <= 0:
+        if isinstance(timeout, bool) or not isinstance(timeout, int | float) or not timeout > 0:
             raise ValueError(f"timeout must be > 0 s, got {timeout!r}")
         self.timeout = float(timeout)
         self._conn: sqlite3.Connection | None = None
         self._pid: int | None = None
         self._lock = threading.RLock()
         self._connect()
+        if check:
+            result = self.integrity_check()
+            if result != "ok":
+                raise StoreError(f"{self.path}: damaged run store: integrity_check: "
+                                 f"{' '.join(result.split())[:200]}")
 
     # connection handling -------------------------------------------------------------
     def _connect(self) -> sqlite3.Connection:
         if self._conn is not None and self._pid == os.getpid():
             return self._conn
+        check_header(self.path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        conn = sqlite3.connect(
-            str(self.path), timeout=self.timeout, isolation_level=None, check_same_thread=False
-        )
-        conn.execute(f"PRAGMA busy_timeout = {int(self.timeout * 1000)}")
-        conn.execute("PRAGMA journal_mode = WAL")
-        conn.execute("PRAGMA synchronous = NORMAL")
-        with conn:
-            conn.executescript(_SCHEMA)
+        try:
+            conn = sqlite3.connect(str(self.path), timeout=self.timeout, isolation_level=None,
+                                   check_same_thread=False)
+        except sqlite3.Error as exc:
+            raise translate(self.path, exc, "opening it") from None
+        try:
+            self._prepare(conn)
+        except BaseException:
+            conn.close()
+            raise
         self._conn, self._pid = conn, os.getpid()
         return conn
+
+    def _prepare(self, conn: sqlite3.Connection) -> None:
+        """Check what the file is (reading only); create or adopt the schema; then WAL."""
+        conn.execute(f"PRAGMA busy_timeout = {int(self.timeout * 1000)}")
+        if inspect_file(self.path, conn) != "store":
+            try:
+                conn.execute("BEGIN IMMEDIATE")
+                try:  # again inside the write lock: another process may have just created it
+                    if inspect_file(self.path, conn) != "store":
+                        for stmt in _SCHEMA_STATEMENTS:
+                            conn.execute(stmt)
+                    conn.execute("COMMIT")
+                except BaseException:
+                    conn.execute("ROLLBACK")
+                    raise
+            except sqlite3.Error as exc:
+                raise translate(self.path, exc, "creating its tables") from None
+        try:
+            conn.execute("PRAGMA journal_mode = WAL")
+            conn.execute("PRAGMA synchronous = NORMAL")
+        except sqlite3.Error as exc:
+            raise translate(self.path, exc, "opening it") from None
 
     def __getstate__(self) -> dict[str, Any]:
         return {"path": self.path, "timeout": self.timeout}
@@ -421,25 +484,43 @@ class SQLiteStore(RunStore):
             r.created,
         )
 
-    @staticmethod
-    def _record(row: Sequence[Any]) -> Record:
+    def _record(self, row: Sequence[Any]) -> Record:
+        """A record from a row, refusing damage (an ok row must hold a numeric output)."""
         key, model_id, params, ok, output, etype, emsg, duration, created = row
-        return Record(
-            key=key,
-            model_id=model_id,
-            params=json.loads(params),
-            ok=bool(ok),
-            output=None if output is None else json.loads(output),
-            error_type=etype,
-            error_message=emsg,
-            duration=duration,
-            created=created,
-        )
+        where = f"{self.path}: damaged run store: record {str(key)[:12]} of model {model_id!r}"
+        try:
+            par = json.loads(params)
+        except (TypeError, ValueError):
+            raise StoreError(f"{where}: parameters are not JSON") from None
+        if ok not in (0, 1):
+            raise StoreError(f"{where}: ok flag {ok!r} is not 0 or 1")
+        value = None
+        if ok:
+            if output is None:
+                raise StoreError(f"{where}: stored as a success but its output is NULL")
+            try:
+                value = json.loads(output)
+            except (TypeError, ValueError):
+                value = None
+            if not _numeric(value):
+                raise StoreError(f"{where}: stored as a success but its output "
+                                 f"{str(output)[:40]!r} is not a number or list of numbers")
+        return Record(key=key, model_id=model_id, params=par, ok=bool(ok), output=value,
+                      error_type=etype, error_message=emsg, duration=duration, created=created)
+
+    @contextlib.contextmanager
+    def _guard(self, doing: str) -> Iterator[sqlite3.Connection]:
+        """This process's connection, with sqlite3 errors as one-line store errors."""
+        with self._lock:
+            conn = self._connect()
+            try:
+                yield conn
+            except sqlite3.Error as exc:
+                raise translate(self.path, exc, doing) from None
 
     def _read(self, keys: list[str]) -> dict[str, Record]:
         out: dict[str, Record] = {}
-        with self._lock:
-            conn = self._connect()
+        with self._guard("reading records") as conn:
             for i in range(0, len(keys), 500):
                 chunk = keys[i : i + 500]
                 marks = ",".join("?" * len(chunk))
@@ -453,8 +534,7 @@ class SQLiteStore(RunStore):
     def _write(self, records: list[Record]) -> None:
         if not records:
             return
-        with self._lock:
-            conn = self._connect()
+        with self._guard("writing a record") as conn:
             conn.execute("BEGIN IMMEDIATE")
             try:
                 conn.executemany(
@@ -468,8 +548,7 @@ class SQLiteStore(RunStore):
             conn.execute("COMMIT")
 
     def records(self, model_id: str | None = None) -> list[Record]:
-        with self._lock:
-            conn = self._connect()
+        with self._guard("reading records") as conn:
             if model_id is None:
                 cur = conn.execute(f"SELECT {_COLUMNS} FROM evaluations ORDER BY created")
             else:
@@ -480,8 +559,7 @@ class SQLiteStore(RunStore):
             return [self._record(row) for row in cur.fetchall()]
 
     def stats(self) -> StoreStats:
-        with self._lock:
-            conn = self._connect()
+        with self._guard("counting records") as conn:
             cur = conn.execute(
                 "SELECT model_id, SUM(ok), SUM(1 - ok) FROM evaluations GROUP BY model_id"
             )
@@ -489,5 +567,37 @@ class SQLiteStore(RunStore):
 
     def integrity_check(self) -> str:
         """SQLite's ``PRAGMA integrity_check`` result (``"ok"`` for a sound file)."""
-        with self._lock:
-            return self._connect().execute("PRAGMA integrity_check").fetchone()[0]
+        try:
+            with self._guard("checking integrity") as conn:
+                return str(conn.execute("PRAGMA integrity_check").fetchone()[0])
+        except StoreError as exc:
+            return str(exc)
+
+
+def _numeric(v: Any) -> bool:
+    if isinstance(v, bool):
+        return False
+    if isinstance(v, int | float):
+        return True
+    return isinstance(v, list) and all(isinstance(x, int | float) and not isinstance(x, bool)
+                                       for x in v)
+
+
+def check_store_file(path: str | os.PathLike[str], timeout: float = 5.0) -> None:
+    """Check that ``path`` is absent, empty or a usable foldq run store, changing nothing.
+
+    Raises :class:`StoreError` (one line naming the file and the damage) otherwise; used
+    before a study starts computing.
+    """
+    p = Path(path)
+    if not check_header(p):
+        return
+    try:
+        uri = "file:" + urllib.request.pathname2url(str(p.resolve())) + "?mode=ro"
+        conn = sqlite3.connect(uri, uri=True, timeout=timeout)
+    except sqlite3.Error as exc:
+        raise translate(p, exc, "opening it") from None
+    try:
+        inspect_file(p, conn)
+    finally:
+        conn.close()
