@@ -4,12 +4,14 @@ The black box for UQ and other models is :func:`fold_angle`; :func:`solve_fold` 
 result (deformed mesh, displacement, solver statistics); :func:`defaults` lists every parameter.
 """
 
+from . import params
 from .analytic import timoshenko_curvature, timoshenko_fold_angle
 from .fold import (
     DEFAULT_HINGE_WIDTH,
     FoldModel,
     FoldResult,
     FoldSolveError,
+    FoldSpec,
     check_params,
     defaults,
     fold_angle,
@@ -27,6 +29,7 @@ __all__ = [
     "FoldResult",
     "FoldSolveError",
     "FoldSolver",
+    "FoldSpec",
     "HingeGeometry",
     "Materials",
     "MeshSpec",
@@ -37,6 +40,7 @@ __all__ = [
     "fold_angle",
     "free_swelling_curve",
     "model_version",
+    "params",
     "solve_fold",
     "swelling_strain",
     "timoshenko_curvature",

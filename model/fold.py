@@ -15,17 +15,20 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from .geometry import HingeGeometry
+from . import params as _params
 from .materials import Materials
 from .mechanics import lame_from_young
-from .mesh import HingeMesh, MeshSpec, build_mesh
-from .solver import FoldSolveError, FoldSolver, MaterialField, NewtonStats, SolverOptions
+from .mesh import HingeMesh, build_mesh
+from .params import DEFAULT_HINGE_WIDTH
+from .solver import FoldSolveError, FoldSolver, MaterialField, NewtonStats
+from .spec import FoldSpec, parse
 
 __all__ = [
     "DEFAULT_HINGE_WIDTH",
     "FoldModel",
     "FoldResult",
     "FoldSolveError",
+    "FoldSpec",
     "check_params",
     "defaults",
     "fold_angle",
@@ -36,31 +39,10 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-#: Default hinge width (mm): the one unpublished geometric quantity, calibrated so that the
-#: target geometry (h_gel 0.6, h_pdms 0.4 mm) with the paper's average properties and the
-#: default model choices (groove, contact, secant swelling 0.9016, energy per swollen volume)
-#: folds to the paper's theta_t = 52 deg. Reproduce with
-#: ``studies.calibrate.calibrate(CalibrationConfig(names=("hinge_width",), start=(2.0,),
-#: lower=(0.5,), upper=(9.9,), fixed=(("variant", "groove"),)))`` (1.95619 mm, 11 solves).
-DEFAULT_HINGE_WIDTH = 1.9562
-
-#: Physical parameters of ``fold_angle`` (numbers) and their units.
-PARAMETERS = {
-    "h_gel": "mm",
-    "h_pdms": "mm",
-    "hinge_width": "mm",
-    "E_gel": "kPa",
-    "E_pdms": "kPa",
-    "nu_gel": "-",
-    "nu_pdms": "-",
-    "swelling_strain": "-",
-    "pdms_swelling_strain": "-",
-    "panel_thickness": "mm",
-    "strip_length": "mm",
-    "overlap": "mm",
-}
+#: Physical parameters of ``fold_angle`` (numbers) and their units (from ``model.params``).
+PARAMETERS = _params.units()
 #: Model choices accepted as keywords too.
-OPTIONS = ("variant", "energy", "bc", "generalized_plane_strain", "refine")
+OPTIONS = _params.option_names()
 
 
 def model_version() -> str:
@@ -69,89 +51,28 @@ def model_version() -> str:
 
 
 def defaults() -> dict:
-    """Every default parameter of :func:`fold_angle` (physical values and model choices)."""
-    g = HingeGeometry(hinge_width=DEFAULT_HINGE_WIDTH)
-    m = Materials()
-    return {
-        "h_gel": g.h_gel,
-        "h_pdms": g.h_pdms,
-        "hinge_width": g.hinge_width,
-        "E_gel": m.E_gel,
-        "E_pdms": m.E_pdms,
-        "nu_gel": m.nu_gel,
-        "nu_pdms": m.nu_pdms,
-        "swelling_strain": m.swelling_strain,
-        "pdms_swelling_strain": m.pdms_swelling_strain,
-        "panel_thickness": g.panel_thickness,
-        "strip_length": g.strip_length,
-        "overlap": g.overlap,
-        "variant": g.variant,
-        "energy": m.energy,
-        "bc": "symmetry",
-        "generalized_plane_strain": False,
-        "refine": 1,
-    }
+    """Every default parameter of :func:`fold_angle` (physical values and model choices).
+
+    Generated from the table in :mod:`model.params` (name, unit, default, allowed range).
+    """
+    return _params.defaults()
 
 
 def check_params(params: Mapping) -> dict:
     """Validate fold parameters and fill in the defaults.
+
+    Returns
+    -------
+    dict
+        Every parameter, converted (see :meth:`FoldSpec.from_params`, which also builds the
+        specs; pass a FoldSpec down instead of re-checking the dict).
 
     Raises
     ------
     ValueError
         Unknown names or values outside their range; the message names the parameter.
     """
-    p = _check_params(params)
-    _specs(p)  # geometry/material/solver specs validate their own fields
-    return p
-
-
-def _check_params(params: Mapping) -> dict:
-    unknown = sorted(set(params) - set(PARAMETERS) - set(OPTIONS))
-    if unknown:
-        raise ValueError(
-            f"unknown parameter(s) {unknown}; allowed: {sorted(PARAMETERS) + list(OPTIONS)}"
-        )
-    p = defaults()
-    p.update(params)
-    for name in PARAMETERS:
-        v = p[name]
-        if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
-            raise ValueError(f"{name} must be a number ({PARAMETERS[name]}), got {v!r}")
-        if not math.isfinite(float(v)):
-            raise ValueError(f"{name} must be finite ({PARAMETERS[name]}), got {v!r}")
-        p[name] = float(v)
-    if not isinstance(p["refine"], int | np.integer) or not 1 <= p["refine"] <= 8:
-        raise ValueError(f"refine must be an integer in [1, 8], got {p['refine']!r}")
-    return p
-
-
-def _specs(p: dict):
-    geom = HingeGeometry(
-        h_gel=p["h_gel"],
-        h_pdms=p["h_pdms"],
-        hinge_width=p["hinge_width"],
-        panel_thickness=p["panel_thickness"],
-        strip_length=p["strip_length"],
-        variant=p["variant"],
-        overlap=p["overlap"],
-    )
-    mats = Materials(
-        E_gel=p["E_gel"],
-        nu_gel=p["nu_gel"],
-        E_pdms=p["E_pdms"],
-        nu_pdms=p["nu_pdms"],
-        swelling_strain=p["swelling_strain"],
-        pdms_swelling_strain=p["pdms_swelling_strain"],
-        energy=p["energy"],
-    )
-    opts = SolverOptions(
-        generalized_plane_strain=bool(p["generalized_plane_strain"]), bc=p["bc"]
-    )
-    spec = MeshSpec()
-    if p["refine"] > 1:
-        spec = spec.refined(int(p["refine"]))
-    return geom, mats, opts, spec
+    return FoldSpec.from_params(params).params
 
 
 def material_field(solver: FoldSolver, mats: Materials, E_gel_field=None) -> MaterialField:
@@ -269,51 +190,56 @@ class FoldModel:
         self._solvers: dict = {}
         self._start: dict = {}
 
-    def _solver(self, geom, opts, spec) -> tuple[FoldSolver, tuple]:
-        hmesh = build_mesh(geom, spec)
-        key = (hmesh.topology_key, opts)
+    def _solver(self, spec: FoldSpec) -> tuple[FoldSolver, tuple]:
+        hmesh = build_mesh(spec.geometry, spec.mesh)
+        key = (hmesh.topology_key, spec.options)
         solver = self._solvers.get(key)
-        if solver is None:
-            solver = FoldSolver(hmesh, opts)
-            self._solvers[key] = solver
-        else:
-            solver = solver.on_mesh(hmesh)
-            self._solvers[key] = solver
+        solver = FoldSolver(hmesh, spec.options) if solver is None else solver.on_mesh(hmesh)
+        self._solvers[key] = solver
         return solver, key
 
     def solve(self, E_gel_field=None, **params) -> FoldResult:
         """Solve the fold for ``params`` (see :func:`defaults`); raises FoldSolveError."""
-        p = _check_params(params)
-        geom, mats, opts, spec = _specs(p)
-        solver, key = self._solver(geom, opts, spec)
-        fld = material_field(solver, mats, E_gel_field)
+        return self.solve_spec(parse(params), E_gel_field)
+
+    def solve_spec(self, spec: FoldSpec, E_gel_field=None) -> FoldResult:
+        """Solve the fold for a checked :class:`FoldSpec`; raises FoldSolveError.
+
+        Parameters
+        ----------
+        spec : FoldSpec
+        E_gel_field : callable, optional
+            See :func:`material_field`.
+        """
+        solver, key = self._solver(spec)
+        fld = material_field(solver, spec.materials, E_gel_field)
         u0 = None
         if self.warm == "previous":
             u0 = self._start.get(key)
         elif self.warm == "reference":
-            u0 = self._reference_start(key, solver, p)
+            u0 = self._reference_start(key, solver, spec)
         try:
             u, stats = solver.solve(fld, u0=u0)
         except FoldSolveError as err:
-            log.warning("fold solve failed for %s: %s", params, err)
+            log.warning("fold solve failed for %s: %s", spec.params, err)
             raise
         if self.warm == "previous":
             self._start[key] = u
-        return self._result(solver, u, stats, p)
+        return self._result(solver, u, stats, spec.params)
 
-    def _reference_start(self, key, solver, p):
+    #: Parameters of the reference solve taken from the spec (they fix the mesh topology).
+    _REFERENCE_KEEP = ("variant", "energy", "bc", "generalized_plane_strain", "refine",
+                       "panel_thickness", "strip_length", "overlap")
+
+    def _reference_start(self, key, solver, spec: FoldSpec):
         if key not in self._start:
-            ref = defaults()
-            for name in ("variant", "energy", "bc", "generalized_plane_strain", "refine",
-                         "panel_thickness", "strip_length", "overlap"):
-                ref[name] = p[name]
-            rgeom, rmats, _, rspec = _specs(ref)
             try:
-                rsolver = solver.on_mesh(build_mesh(rgeom, rspec))
+                ref = FoldSpec.from_params({k: spec[k] for k in self._REFERENCE_KEEP})
+                rsolver = solver.on_mesh(build_mesh(ref.geometry, ref.mesh))
                 if rsolver.hmesh.topology_key != solver.hmesh.topology_key:
                     self._start[key] = None
                 else:
-                    self._start[key], _ = rsolver.solve(material_field(rsolver, rmats))
+                    self._start[key], _ = rsolver.solve(material_field(rsolver, ref.materials))
             except (FoldSolveError, ValueError):
                 self._start[key] = None
         return self._start[key]

@@ -24,11 +24,12 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .fold import FoldModel, FoldResult, _check_params, _specs, material_field
+from .fold import FoldModel, FoldResult, material_field
 from .materials import SWELLING_READINGS, T_COLD, T_HOT, free_swelling_curve
 from .mechanics import first_piola, lame_from_young
 from .mesh import build_mesh
 from .solver import FoldSolveError, FoldSolver, MaterialField, NewtonStats
+from .spec import FoldSpec, parse
 
 __all__ = ["CoolingPath", "PathSolver", "PathModel", "path_fields", "fold_angle_path"]
 
@@ -83,21 +84,24 @@ class CoolingPath:
         return np.asarray(e) / e_end
 
 
-def path_fields(solver: FoldSolver, p: dict, path: CoolingPath) -> list[MaterialField]:
+def path_fields(
+    solver: FoldSolver, p: FoldSpec | dict, path: CoolingPath
+) -> list[MaterialField]:
     """Quadrature-point materials at every temperature of ``path``.
 
     Parameters
     ----------
     solver : FoldSolver
-    p : dict
-        Checked fold parameters (``E_gel``, ``nu_gel`` at T_cold, ``swelling_strain`` ...).
+    p : FoldSpec or dict
+        Fold parameters (``E_gel``, ``nu_gel`` at T_cold, ``swelling_strain`` ...); a dict is
+        parsed with :func:`model.spec.parse`.
     path : CoolingPath
 
     Returns
     -------
     list of MaterialField, length ``path.n_steps + 1``; the first has zero swelling.
     """
-    _, mats, _, _ = _specs(p)
+    mats = parse(p).materials
     base = material_field(solver, mats)
     gel = (solver.hmesh.material == 1)[:, None] & np.ones((1, solver.nq), dtype=bool)
     T = path.temperatures()
@@ -245,13 +249,12 @@ class PathModel:
         self.path = path or CoolingPath()
         self._solvers: dict = {}
 
-    def _solver(self, p):
-        geom, _, opts, spec = _specs(p)
-        hmesh = build_mesh(geom, spec)
-        key = (hmesh.topology_key, opts)
+    def _solver(self, spec: FoldSpec):
+        hmesh = build_mesh(spec.geometry, spec.mesh)
+        key = (hmesh.topology_key, spec.options)
         s = self._solvers.get(key)
         if s is None:
-            s = PathSolver.from_solver(FoldSolver(hmesh, opts))
+            s = PathSolver.from_solver(FoldSolver(hmesh, spec.options))
         else:
             s = PathSolver.from_solver(s.on_mesh(hmesh))
         self._solvers[key] = s
@@ -264,15 +267,15 @@ class PathModel:
         ``path``. The result's ``params`` carry the path under the key ``"path"``.
         """
         path = path or self.path
-        p = _check_params(params)
-        solver = self._solver(p)
-        fields = path_fields(solver, p, path)
+        spec = parse(params)
+        solver = self._solver(spec)
+        fields = path_fields(solver, spec, path)
         try:
             u, stats = solver.solve_path(fields)
         except FoldSolveError as err:
             log.warning("path solve failed for %s, %s: %s", params, path, err)
             raise
-        res = FoldModel._result(solver, u, stats, p)
+        res = FoldModel._result(solver, u, stats, spec.params)
         return FoldResult(
             angle_deg=res.angle_deg,
             params={**res.params, "path": asdict(path)},

@@ -20,9 +20,10 @@ from pathlib import Path
 
 import numpy as np
 from foldq.model import FoldModel, defaults, model_version
-from foldq.model.fold import _check_params, _specs, material_field
+from foldq.model.fold import material_field
 from foldq.model.mesh import build_mesh
 from foldq.model.solver import FoldSolver
+from foldq.model.spec import FoldSpec
 
 from .provenance import provenance
 
@@ -86,8 +87,8 @@ def run(config: BenchConfig | None = None) -> BenchResult:
         its_warm.append(r.stats.iterations)
 
     # factorisation floor: one LU + solve of the converged tangent of the same system
-    p = _check_params({})
-    geom, mats, opts, spec = _specs(p)
+    fs = FoldSpec.from_params({})
+    geom, mats, opts, spec = fs.geometry, fs.materials, fs.options, fs.mesh
     solver = FoldSolver(build_mesh(geom, spec), opts)
     fld = material_field(solver, mats)
     u, _ = solver.solve(fld)

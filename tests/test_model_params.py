@@ -1,0 +1,119 @@
+"""The fold parameter table (model.params) and the FoldSpec parsed from it."""
+
+from __future__ import annotations
+
+import ast
+import dataclasses
+import math
+from pathlib import Path
+
+import pytest
+from foldq import model
+from foldq.model import fold, params
+from foldq.model.geometry import VARIANTS, HingeGeometry
+from foldq.model.materials import Materials, swelling_strain
+from foldq.model.mesh import MeshSpec
+from foldq.model.solver import SolverOptions
+from foldq.model.spec import FoldSpec, parse
+from foldq.studies.cli import build_parser
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_defaults_come_from_the_table():
+    d = model.defaults()
+    assert list(d) == [p.name for p in params.TABLE]
+    assert d == {p.name: p.default for p in params.TABLE}
+    assert fold.PARAMETERS == {p.name: p.unit for p in params.TABLE if p.kind == "float"}
+    assert set(fold.OPTIONS) == {"variant", "energy", "bc", "generalized_plane_strain", "refine"}
+
+
+def test_spec_defaults_agree_with_the_table():
+    g = HingeGeometry()
+    for name in ("h_gel", "h_pdms", "hinge_width", "panel_thickness", "strip_length",
+                 "variant", "overlap"):
+        assert getattr(g, name) == params.default(name), name
+    assert g.hinge_width == model.DEFAULT_HINGE_WIDTH == 1.9562
+    m = Materials()
+    for p in params.TABLE:
+        if p.spec == "materials":
+            assert getattr(m, p.attr) == p.default, p.name
+    # the literal default is the secant reading of the paper's alpha table, to the last bit
+    assert params.default("swelling_strain") == swelling_strain("secant")
+    assert VARIANTS == params.row("variant").choices
+
+
+def test_fold_spec_builds_the_same_specs_as_by_hand():
+    s = FoldSpec.from_params(h_gel=0.7, E_gel=11, bc="encastre", refine=2,
+                             generalized_plane_strain=True)
+    assert s.geometry == HingeGeometry(h_gel=0.7)
+    assert s.materials == Materials(E_gel=11.0)
+    assert s.options == SolverOptions(bc="encastre", generalized_plane_strain=True)
+    assert s.mesh == MeshSpec().refined(2)
+    assert FoldSpec.from_params().mesh == MeshSpec()
+    assert isinstance(s["E_gel"], float) and s["refine"] == 2
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.values = ()  # type: ignore[misc]
+
+
+def test_fold_spec_replace_to_frame_and_parse():
+    s = parse({"h_gel": 0.7})
+    t = s.replace(h_pdms=0.45)
+    assert t["h_gel"] == 0.7 and t["h_pdms"] == 0.45 and s["h_pdms"] == 0.4
+    assert parse(s) is s
+    assert parse(s, h_gel=0.5)["h_gel"] == 0.5
+    frame = t.to_frame()
+    assert list(frame["name"]) == [p.name for p in params.TABLE]
+    assert frame.set_index("name").loc["h_pdms", "unit"] == "mm"
+    with pytest.raises(ValueError, match="h_pdms"):
+        s.replace(h_pdms=-1.0)
+    assert hash(s) == hash(parse({"h_gel": 0.7}))
+
+
+def test_solve_spec_equals_keyword_solve():
+    m = model.FoldModel(warm=None)
+    spec = parse(h_gel=0.8, h_pdms=0.45)
+    assert m.solve_spec(spec).angle_deg == m.solve(h_gel=0.8, h_pdms=0.45).angle_deg
+
+
+def test_reference_warm_start_with_a_non_default_panel():
+    # the reference solve uses the default h_pdms (0.4), which has no groove in a 0.3 mm
+    # panel: the model falls back to a cold start instead of failing
+    p = {"panel_thickness": 0.3, "h_pdms": 0.2, "h_gel": 0.3}
+    assert model.FoldModel().angle(**p) == model.FoldModel(warm=None).angle(**p)
+
+
+def test_cli_angle_flags_are_generated_from_the_table():
+    parser = build_parser()
+    ns = parser.parse_args(["angle", "--h-gel", "0.7", "--E-gel", "11", "--variant", "overlap",
+                            "--refine", "2", "--generalized-plane-strain"])
+    assert params.from_namespace(ns) == {"h_gel": 0.7, "E_gel": 11.0, "variant": "overlap",
+                                         "generalized_plane_strain": True, "refine": 2}
+    ns = parser.parse_args(["angle"])
+    assert params.from_namespace(ns) == {}
+    sub = parser._subparsers._group_actions[0].choices["angle"]
+    flags = {o for a in sub._actions for o in a.option_strings}
+    assert {p.flag for p in params.TABLE} <= flags
+
+
+def _private_imports(path: Path) -> list[str]:
+    tree = ast.parse(path.read_text())
+    bad = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            bad += [f"{path.name}: from {node.module} import {a.name}" for a in node.names
+                    if a.name.startswith("_")]
+    return bad
+
+
+def test_no_private_imports_across_model_modules():
+    files = sorted((ROOT / "model").glob("*.py")) + sorted((ROOT / "studies").glob("bench_*.py"))
+    assert [b for f in files for b in _private_imports(f)] == []
+
+
+def test_every_row_is_consistent():
+    for p in params.TABLE:
+        assert p.check(p.default) == p.default, p.name
+        assert p.doc and p.name.isidentifier()
+        if p.kind == "float" and p.low is not None:
+            assert math.isfinite(p.low)
