@@ -31,9 +31,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .params import default, row
+
 __all__ = ["HingeGeometry", "VARIANTS"]
 
-VARIANTS = ("groove", "overlap", "bilayer")
+#: Cross-section variants (the ``variant`` row of ``model.params.TABLE``).
+VARIANTS = row("variant").choices
 
 
 @dataclass(frozen=True)
@@ -48,6 +51,8 @@ class HingeGeometry:
         PDMS thickness under the gel (paper's h2).
     hinge_width : float
         Gel length along the strip (not published; calibrated, see ``model.defaults()``).
+
+    The defaults are those of the fold model (``model.params.TABLE``).
     panel_thickness : float
         Thickness of the PDMS panels (0.8 mm).
     strip_length : float
@@ -57,13 +62,13 @@ class HingeGeometry:
         Gel overhang over each panel for ``variant="overlap"``.
     """
 
-    h_gel: float = 0.6
-    h_pdms: float = 0.4
-    hinge_width: float = 2.0
-    panel_thickness: float = 0.8
-    strip_length: float = 20.0
-    variant: str = "groove"
-    overlap: float = 0.5
+    h_gel: float = default("h_gel")
+    h_pdms: float = default("h_pdms")
+    hinge_width: float = default("hinge_width")
+    panel_thickness: float = default("panel_thickness")
+    strip_length: float = default("strip_length")
+    variant: str = default("variant")
+    overlap: float = default("overlap")
 
     def __post_init__(self):
         for name, lo, hi in (

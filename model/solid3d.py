@@ -31,10 +31,11 @@ import numpy as np
 import scipy.sparse as sp
 from skfem import Basis, ElementHex1, ElementHex2, MeshHex
 
-from .fold import _check_params, _specs, material_field
+from .fold import material_field
 from .mechanics import tangent
 from .mesh import HingeMesh, build_mesh
 from .solver import FoldSolver, NewtonStats, SolverOptions, csr_pattern
+from .spec import parse
 
 __all__ = ["Solid3DResult", "Solid3DSolver", "extrude", "solve_fold_3d"]
 
@@ -355,9 +356,9 @@ def solve_fold_3d(
     -------
     Solid3DResult
     """
-    p = _check_params(params)
-    geom, mats, opts, spec = _specs(p)
-    hmesh = build_mesh(geom, spec)
+    fspec = parse(params)
+    p, geom, mats, opts = fspec.params, fspec.geometry, fspec.materials, fspec.options
+    hmesh = build_mesh(geom, fspec.mesh)
     solver = Solid3DSolver(hmesh, opts, half_width, n_z, quadratic, z_ratio)
     # quadrature-point materials from the 3D element map (same rule as the 2D model)
     view = SimpleNamespace(
