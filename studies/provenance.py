@@ -13,8 +13,8 @@ PACKAGES = ("numpy", "scipy", "scikit-fem", "SALib", "chaospy", "pandas", "matpl
 
 
 #: The model files that decide ``model.fold_angle``'s numbers (not the 3D or path extensions).
-FOLD_SOURCES = ("fold.py", "geometry.py", "materials.py", "mechanics.py", "mesh.py", "solver.py",
-                "mechanisms.py")
+FOLD_SOURCES = ("fold.py", "params.py", "spec.py", "geometry.py", "materials.py", "mechanics.py",
+                "mesh.py", "solver.py", "mechanisms.py")
 
 
 def model_store_id(tag: str = "") -> str:
