@@ -52,20 +52,6 @@ class _Parser(argparse.ArgumentParser):
         raise BadInput(f"{self.prog}: {message}")
 
 
-# (cli flag, parameter name, help)
-_ANGLE_PARAMS = (
-    ("--h-gel", "h_gel", "gel thickness in the hinge, mm (target 0.6)"),
-    ("--h-pdms", "h_pdms", "PDMS thickness under the gel, mm (target 0.4)"),
-    ("--hinge-width", "hinge_width", "gel length along the strip, mm (default: calibrated)"),
-    ("--E-gel", "E_gel", "swollen gel Young's modulus at 22 C, kPa (default 22)"),
-    ("--E-pdms", "E_pdms", "PDMS Young's modulus, kPa (default 2000)"),
-    ("--nu-gel", "nu_gel", "gel Poisson ratio at 22 C (default 0.28)"),
-    ("--nu-pdms", "nu_pdms", "PDMS Poisson ratio (default 0.49)"),
-    ("--swelling-strain", "swelling_strain", "free linear swelling strain 45->22 C"),
-    ("--pdms-swelling-strain", "pdms_swelling_strain", "PDMS swelling strain (default 0)"),
-)
-
-
 def _jsonable(o: Any) -> Any:
     """Plain JSON types; NaN and infinities become null (strict JSON)."""
     if isinstance(o, dict):
@@ -106,12 +92,7 @@ def _cmd_angle(args) -> int:
 
     if not args.verbose:  # the error line below says it all
         logging.getLogger("foldq.model").setLevel(logging.ERROR)
-    params = {name: getattr(args, name) for _, name, _ in _ANGLE_PARAMS
-              if getattr(args, name) is not None}
-    if args.variant:
-        params["variant"] = args.variant
-    if args.energy:
-        params["energy"] = args.energy
+    params = model.params.from_namespace(args)
     t0 = time.perf_counter()
     try:
         res = model.FoldModel(warm=None).solve(**params)
@@ -335,11 +316,9 @@ def build_parser() -> argparse.ArgumentParser:
              "examples:\n  foldq angle --h-gel 0.6 --h-pdms 0.4\n"
              "  foldq angle --h-gel 0.779 --h-pdms 0.473 --E-gel 11 --variant overlap --json\n"
              "\nexit status: 0 ok, 1 solve did not converge, 2 bad parameter")
-    for flag, name, help_ in _ANGLE_PARAMS:
-        a.add_argument(flag, dest=name, type=float, default=None, help=help_)
-    a.add_argument("--variant", choices=["groove", "overlap"], help="hinge cross-section")
-    a.add_argument("--energy", choices=["swollen", "reference"],
-                   help="hyperelastic energy per swollen or per reference volume")
+    from foldq.model import params as fold_params  # the flags come from the parameter table
+
+    fold_params.add_arguments(a)
     a.add_argument("--json", action="store_true",
                    help="print one JSON object {angle_deg, newton_iterations, seconds}")
     a.set_defaults(func=_cmd_angle)
