@@ -13,15 +13,11 @@ progress bars and logs go to stderr (``--quiet`` silences the bars).
 from __future__ import annotations
 
 import argparse
-import json
 import logging
-import math
 import sys
 import time
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 EXAMPLES = """examples:
   foldq angle --h-gel 0.6 --h-pdms 0.4
@@ -52,25 +48,10 @@ class _Parser(argparse.ArgumentParser):
         raise BadInput(f"{self.prog}: {message}")
 
 
-def _jsonable(o: Any) -> Any:
-    """Plain JSON types; NaN and infinities become null (strict JSON)."""
-    if isinstance(o, dict):
-        return {str(k): _jsonable(v) for k, v in o.items()}
-    if isinstance(o, list | tuple):
-        return [_jsonable(v) for v in o]
-    if isinstance(o, np.ndarray):
-        return _jsonable(o.tolist())
-    if isinstance(o, np.generic):
-        return _jsonable(o.item())
-    if isinstance(o, float):
-        return o if math.isfinite(o) else None
-    if o is None or isinstance(o, bool | int | str):
-        return o
-    return str(o)
-
-
 def _print_json(d: dict) -> None:
-    print(json.dumps(_jsonable(d), allow_nan=False))
+    from .io import dumps_json
+
+    print(dumps_json(d, indent=None))
 
 
 def _progress(args) -> bool:
@@ -126,8 +107,15 @@ def _cmd_study(args) -> int:
         overrides["study.seed"] = args.seed
     labels = {k: v for k, v in _STUDY_LABELS.items() if k in overrides}
     spec = config.load(args.config, overrides=overrides, labels=labels)
+    if (spec.executor.startswith("dask:") and args.executor is None
+            and not args.allow_remote_executor):
+        raise BadInput(f"{spec.source}: study.executor: {spec.executor!r} from the config file "
+                       "sends work to a remote scheduler; confirm with --allow-remote-executor "
+                       "or pass --executor")
     _check_outputs(spec, labels)
-    outcome = config.run(spec, progress=False if args.quiet else None)
+    _retry_failed(spec, args)
+    outcome = config.run(spec, progress=False if args.quiet else None, allow_large=args.yes,
+                         labels=labels)
     if args.json:
         _print_json({"kind": outcome.kind, "config": spec.source,
                      "out": None if outcome.out is None else str(outcome.out),
@@ -138,6 +126,8 @@ def _cmd_study(args) -> int:
 
 
 def _check_outputs(spec, labels: dict) -> None:
+    from foldq.uq.store import StoreError, check_store_file
+
     from . import config
 
     config.check_writable(spec.out, labels.get("study.out", "study.out"), spec.source)
@@ -148,6 +138,23 @@ def _check_outputs(spec, labels: dict) -> None:
             raise config.ConfigError(f"{spec.source}: {key}: {store} is a folder, "
                                      "expected an SQLite file")
         config.check_writable(Path(store).parent, key, spec.source)
+        try:  # before any solve: not SQLite, truncated, damaged or foreign -> exit 2
+            check_store_file(store)
+        except StoreError as exc:
+            raise config.ConfigError(f"{spec.source}: {key}: {exc}") from None
+
+
+def _retry_failed(spec, args) -> None:
+    """``--retry-failed``: forget the store's failed records so the study recomputes them."""
+    store = getattr(spec.config, "store", None)
+    if not getattr(args, "retry_failed", False) or store is None or not Path(store).exists():
+        return
+    from foldq import uq
+
+    with uq.SQLiteStore(store) as st:
+        n = st.forget_failures()
+    logging.getLogger("foldq.cli").info("--retry-failed: %d stored failure(s) of %s will be "
+                                        "recomputed", n, store)
 
 
 def _study_text(outcome) -> str:
@@ -221,7 +228,8 @@ def _cmd_diagnose(args) -> int:
         {"study": study, "data": data, "candidates": cand, "analysis": analysis},
         base=Path.cwd(), source="foldq diagnose", labels=_DIAG_LABELS)
     _check_outputs(spec, _DIAG_LABELS)
-    outcome = config.run(spec)
+    _retry_failed(spec, args)
+    outcome = config.run(spec, allow_large=args.yes, labels=_DIAG_LABELS)
     if args.json:
         _print_json(outcome.summary)
         return 0
@@ -255,6 +263,9 @@ def _cmd_report(args) -> int:
             raise BadInput(f"{flag}: unknown section {bad[0]!r}; allowed {list(allowed)}")
         return names
 
+    if args.sections is not None and not _names(args.sections, "--sections"):
+        raise BadInput(f"--sections: empty; give one or more of {list(allowed)}, or leave the "
+                       "flag out for all")
     sections = _names(args.sections, "--sections") or allowed
     force = allowed if args.force == "all" else _names(args.force, "--force")
     out = report.run(report.ReportConfig(sections=sections, force=force, quiet=args.quiet,
@@ -299,6 +310,14 @@ _EXECUTOR_HELP = ("'local' (process pool, default), 'serial' or 'dask:<scheduler
                   "(e.g. dask:tcp://127.0.0.1:8786)")
 
 
+def _safety_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--yes", action="store_true",
+                   help="run a study estimated to take longer than the cost threshold "
+                        "(see studies/budget.py)")
+    p.add_argument("--retry-failed", action="store_true",
+                   help="recompute evaluations stored as failures in the run store")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``foldq`` argument parser (subcommands angle, study, diagnose, report, bench)."""
     p = _Parser(
@@ -341,6 +360,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=_seed, help="override study.seed")
     s.add_argument("--json", action="store_true",
                    help="print one JSON object {kind, config, out, summary}")
+    _safety_flags(s)
+    s.add_argument("--allow-remote-executor", action="store_true",
+                   help="accept a dask executor address given in the config file")
     s.set_defaults(func=_cmd_study)
 
     d = _sub(sub, "diagnose", "model discrepancy of the fold model against measured angles",
@@ -368,6 +390,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--seed", type=_seed, help="seed of the permutations and bootstraps")
     d.add_argument("--executor", help=_EXECUTOR_HELP)
     d.add_argument("--store", help="SQLite run store (default none)")
+    _safety_flags(d)
     d.set_defaults(func=_cmd_diagnose)
 
     r = _sub(sub, "report", "run every study and write results/report.html",
@@ -390,30 +413,23 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``foldq`` console script; returns the exit status."""
-    from .config import ConfigError
+    """Entry point of the ``foldq`` console script; returns the exit status.
+
+    Exit statuses, signals and warnings: see :mod:`studies.guard`.
+    """
+    from . import guard
 
     parser = build_parser()
     try:
-        try:
-            args = parser.parse_args(argv)
-        except SystemExit as exc:  # --help
-            return int(exc.code or 0)
-        logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
-                            format="%(levelname)s %(name)s: %(message)s")
-        return int(args.func(args) or 0)
-    except (BadInput, ConfigError) as err:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help
+        return int(exc.code or 0)
+    except BadInput as err:
         print(f"error: {_one_line(err)}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("error: interrupted", file=sys.stderr)
-        return 130
-    except Exception as err:  # the CLI never shows a traceback
-        from foldq.model import FoldSolveError
-
-        kind = "solve failed" if isinstance(err, FoldSolveError) else type(err).__name__
-        print(f"error: {kind}: {_one_line(err)}", file=sys.stderr)
-        return 1
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    return guard.run_command(args.func, args)
 
 
 def _one_line(err: BaseException) -> str:

@@ -522,6 +522,24 @@ def _paper(ctx: _Ctx, t: dict) -> StudySpec:
 
 
 # ---------------------------------------------------------------------- running
+def _check_budget(spec: StudySpec, allow_large: bool, labels: Mapping[str, str] | None) -> None:
+    from . import budget
+
+    rows = None
+    if spec.kind == "discrepancy":
+        import pandas as pd
+
+        with contextlib.suppress(Exception):  # unreadable data was refused at validation
+            rows = len(pd.read_csv(spec.config.data))
+    try:
+        est = budget.check(spec.kind, spec.config, spec.executor, rows, allow_large,
+                           spec.source, dict(labels or {}))
+    except budget.BudgetError as exc:
+        raise ConfigError(str(exc)) from None
+    if est.runs:
+        log.info("%s: %s", spec.source, est.text())
+
+
 @dataclass(frozen=True)
 class StudyOutcome:
     """What :func:`run` returns: the study's result object and its JSON summary."""
@@ -532,7 +550,8 @@ class StudyOutcome:
     out: Path | None
 
 
-def run(spec: StudySpec, progress: bool | None = None) -> StudyOutcome:
+def run(spec: StudySpec, progress: bool | None = None, allow_large: bool = False,
+        labels: Mapping[str, str] | None = None) -> StudyOutcome:
     """Run a validated study (opening and closing its executor) and write its outputs.
 
     Parameters
@@ -540,8 +559,14 @@ def run(spec: StudySpec, progress: bool | None = None) -> StudyOutcome:
     spec : StudySpec
     progress : bool, optional
         Override the config's progress bars (``False`` for ``--quiet``).
+    allow_large : bool
+        Run a study estimated past :data:`studies.budget.MAX_HOURS` (``--yes``); hard caps
+        on design sizes apply regardless (:mod:`studies.budget`).
+    labels : mapping, optional
+        Names of fields in messages (``{"candidates.grid_points": "--grid-points"}``).
     """
     check_writable(spec.out, "study.out", spec.source)
+    _check_budget(spec, allow_large, labels)
     cfg = spec.config
     if progress is not None and hasattr(cfg, "progress"):
         cfg = replace(cfg, progress=progress)

@@ -250,9 +250,11 @@ def _worker_init(interval: float = 0.5) -> None:
         with contextlib.suppress(OSError, AttributeError):
             libc = ctypes.CDLL(None, use_errno=True)
             libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-    # signals go to the parent, which stops the pool; workers ignore SIGINT from the tty
+    # signals go to the parent, which stops the pool: workers ignore SIGINT from the tty and
+    # die at once on SIGTERM (not the parent's handler inherited through fork)
     with contextlib.suppress(ValueError, OSError):
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
     if parent == 1 or os.getppid() != parent:  # the parent died before prctl took effect
         os._exit(1)
     threading.Thread(target=_watch_parent, args=(parent, interval), daemon=True,

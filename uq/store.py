@@ -276,6 +276,13 @@ class RunStore:
         """All stored records (of one model if ``model_id`` is given)."""
         raise NotImplementedError
 
+    def forget_failures(self, model_id: str | None = None) -> int:
+        """Delete the failed records (of one model if given) so they are recomputed.
+
+        Returns the number deleted. Successes are never touched.
+        """
+        raise NotImplementedError
+
     def stats(self) -> StoreStats:
         """Counts of ok and failed records per model."""
         per: dict[str, list[int]] = {}
@@ -332,6 +339,14 @@ class MemoryStore(RunStore):
         with self._lock:
             recs = list(self._data.values())
         return [r for r in recs if model_id is None or r.model_id == model_id]
+
+    def forget_failures(self, model_id: str | None = None) -> int:
+        with self._lock:
+            bad = [k for k, r in self._data.items()
+                   if not r.ok and (model_id is None or r.model_id == model_id)]
+            for k in bad:
+                del self._data[k]
+        return len(bad)
 
     def __repr__(self) -> str:
         return f"MemoryStore(n={len(self._data)})"
@@ -557,6 +572,15 @@ class SQLiteStore(RunStore):
                     (model_id,),
                 )
             return [self._record(row) for row in cur.fetchall()]
+
+    def forget_failures(self, model_id: str | None = None) -> int:
+        with self._guard("deleting failed records") as conn:
+            if model_id is None:
+                cur = conn.execute("DELETE FROM evaluations WHERE ok = 0")
+            else:
+                cur = conn.execute("DELETE FROM evaluations WHERE ok = 0 AND model_id = ?",
+                                   (model_id,))
+            return int(cur.rowcount)
 
     def stats(self) -> StoreStats:
         with self._guard("counting records") as conn:
