@@ -20,7 +20,7 @@ from .materials import Materials
 from .mechanics import lame_from_young
 from .mesh import HingeMesh, build_mesh
 from .params import DEFAULT_HINGE_WIDTH
-from .solver import FoldSolveError, FoldSolver, MaterialField, NewtonStats
+from .solver import FoldSolveError, FoldSolver, MaterialField, NewtonStats, quiet_numerics
 from .spec import FoldSpec, parse
 
 __all__ = [
@@ -203,29 +203,37 @@ class FoldModel:
         return self.solve_spec(parse(params), E_gel_field)
 
     def solve_spec(self, spec: FoldSpec, E_gel_field=None) -> FoldResult:
-        """Solve the fold for a checked :class:`FoldSpec`; raises FoldSolveError.
+        """Solve the fold for a checked :class:`FoldSpec`.
 
         Parameters
         ----------
         spec : FoldSpec
         E_gel_field : callable, optional
             See :func:`material_field`.
+
+        Raises
+        ------
+        FoldSolveError
+            For every failure of the solve (non-convergence, singular tangent, degenerate
+            mesh, non-finite stresses or result); logged at DEBUG with the parameters.
         """
-        solver, key = self._solver(spec)
-        fld = material_field(solver, spec.materials, E_gel_field)
-        u0 = None
-        if self.warm == "previous":
-            u0 = self._start.get(key)
-        elif self.warm == "reference":
-            u0 = self._reference_start(key, solver, spec)
         try:
-            u, stats = solver.solve(fld, u0=u0)
+            with quiet_numerics():
+                solver, key = self._solver(spec)
+                fld = material_field(solver, spec.materials, E_gel_field)
+                u0 = None
+                if self.warm == "previous":
+                    u0 = self._start.get(key)
+                elif self.warm == "reference":
+                    u0 = self._reference_start(key, solver, spec)
+                u, stats = solver.solve(fld, u0=u0)
+                result = self._result(solver, u, stats, spec.params)
         except FoldSolveError as err:
-            log.warning("fold solve failed for %s: %s", spec.params, err)
+            log.debug("fold solve failed for %s: %s", spec.params, err)
             raise
         if self.warm == "previous":
             self._start[key] = u
-        return self._result(solver, u, stats, spec.params)
+        return result
 
     #: Parameters of the reference solve taken from the spec (they fix the mesh topology).
     _REFERENCE_KEEP = ("variant", "energy", "bc", "generalized_plane_strain", "refine",
@@ -255,8 +263,11 @@ class FoldModel:
         n = loc.shape[1]
         disp = np.vstack([u[0 : 2 * n : 2], u[1 : 2 * n : 2]])
         lz = float(u[-1]) if solver.options.generalized_plane_strain else 1.0
+        angle = -2.0 * math.degrees(phi)
+        if not (math.isfinite(angle) and math.isfinite(lz)):
+            raise FoldSolveError("non-finite fold angle", 1.0, stats.iterations)
         return FoldResult(
-            angle_deg=-2.0 * math.degrees(phi),
+            angle_deg=angle,
             params=p,
             hmesh=solver.hmesh,
             doflocs=loc,

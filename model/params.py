@@ -28,6 +28,17 @@ Lengths that are layer thicknesses or widths (``h_gel``, ``h_pdms``, ``hinge_wid
   printer's resolution of ~0.01-0.1 mm).
 * Thin PDMS (``h_pdms`` below ~0.05 mm at the default gel) is resolvable but folds the strip
   onto itself; the solver then reports ``FoldSolveError`` (self-contact is not modelled).
+
+Moduli
+------
+Without external loads the displacement depends on the moduli only through their ratio, so
+their absolute range only has to keep stresses (of order E times the strain) far from floating
+point under- and overflow: ``E_gel`` and ``E_pdms`` in [1e-6, 1e9] kPa (1 mPa to 1 TPa, every
+real material inside). Ratios ``E_pdms / E_gel`` beyond ~2e5 (checked: 1e5 solves, 4e5 does
+not) are accepted, but Newton then cannot reach its relative tolerance on the soft gel's force
+against the stiff PDMS's round-off and the solve reports ``FoldSolveError``; so do Poisson
+ratios within ~1e-4 of 0.5 (volumetric locking of the displacement elements) and strong
+de-swelling (``swelling_strain`` below ~-0.5).
 """
 
 from __future__ import annotations
@@ -39,7 +50,9 @@ from dataclasses import dataclass
 
 __all__ = [
     "DEFAULT_HINGE_WIDTH",
+    "MAX_MODULUS",
     "MIN_LAYER",
+    "MIN_MODULUS",
     "Param",
     "TABLE",
     "add_arguments",
@@ -63,6 +76,8 @@ DEFAULT_HINGE_WIDTH = 1.9562
 
 #: Smallest layer thickness or width the default mesh resolves (mm); see the module docstring.
 MIN_LAYER = 1e-3
+#: Bounds of the Young's moduli (kPa); see the module docstring.
+MIN_MODULUS, MAX_MODULUS = 1e-6, 1e9
 
 _KINDS = ("float", "int", "bool", "choice")
 
@@ -197,10 +212,11 @@ TABLE: tuple[Param, ...] = (
     Param("hinge_width", default=DEFAULT_HINGE_WIDTH, low=MIN_LAYER, high=20.0,
           spec="geometry", **_MM,
           doc="gel length along the strip (not published; calibrated to theta_t = 52 deg)"),
+    # moduli: see "Moduli" in the module docstring
     Param("E_gel", "kPa", 22.0, "swollen gel Young's modulus at 22 C (paper: 22 +/- 11)",
-          low=0.0, high=1e6, low_open=True, spec="materials"),
+          low=MIN_MODULUS, high=MAX_MODULUS, spec="materials"),
     Param("E_pdms", "kPa", 2000.0, "PDMS Young's modulus (paper: 2000 +/- 188)",
-          low=0.0, high=1e8, low_open=True, spec="materials"),
+          low=MIN_MODULUS, high=MAX_MODULUS, spec="materials"),
     Param("nu_gel", "-", 0.28, "gel Poisson ratio at 22 C (paper: 0.28 +/- 0.015)",
           low=-1.0, high=0.5, low_open=True, high_open=True, spec="materials"),
     Param("nu_pdms", "-", 0.49, "PDMS Poisson ratio (literature: 0.49)",

@@ -28,7 +28,7 @@ from .fold import FoldModel, FoldResult, material_field
 from .materials import SWELLING_READINGS, T_COLD, T_HOT, free_swelling_curve
 from .mechanics import first_piola, lame_from_young
 from .mesh import build_mesh
-from .solver import FoldSolveError, FoldSolver, MaterialField, NewtonStats
+from .solver import FoldSolveError, FoldSolver, MaterialField, NewtonStats, quiet_numerics
 from .spec import FoldSpec, parse
 
 __all__ = ["CoolingPath", "PathSolver", "PathModel", "path_fields", "fold_angle_path"]
@@ -188,8 +188,21 @@ class PathSolver(FoldSolver):
         ------
         FoldSolveError
             When a step fails after ``max_depth`` bisections (``load_fraction`` is the
-            completed fraction of the path).
+            completed fraction of the path), the stresses at the hot state are not finite or
+            the solution is not finite. numpy/scipy warnings are logged at DEBUG.
         """
+        with quiet_numerics():
+            try:
+                u, stats = self._solve_path(fields, max_depth)
+            except FloatingPointError as err:
+                self._C = None
+                raise FoldSolveError(f"{err} at the hot state", 0.0) from err
+        if not np.all(np.isfinite(u)):
+            raise FoldSolveError("non-finite solution", 1.0, stats.iterations)
+        return u, stats
+
+    def _solve_path(self, fields, max_depth):
+
         t0 = time.perf_counter()
         stats = {"iterations": 0, "factorizations": 0, "residual": np.nan}
         self._C = None
@@ -273,7 +286,7 @@ class PathModel:
         try:
             u, stats = solver.solve_path(fields)
         except FoldSolveError as err:
-            log.warning("path solve failed for %s, %s: %s", params, path, err)
+            log.debug("path solve failed for %s, %s: %s", params, path, err)
             raise
         res = FoldModel._result(solver, u, stats, spec.params)
         return FoldResult(

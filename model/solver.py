@@ -8,9 +8,11 @@ the global matrix is filled through a precomputed scatter map into a fixed CSR p
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import time
-from collections.abc import Callable
+import warnings
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,6 +25,7 @@ from .mesh import HingeMesh
 
 __all__ = [
     "csr_pattern", "SolverOptions", "FoldSolveError", "NewtonStats", "FoldSolver", "MaterialField",
+    "make_basis", "quiet_numerics",
 ]
 
 log = logging.getLogger(__name__)
@@ -51,13 +54,21 @@ def csr_pattern(rows: np.ndarray, cols: np.ndarray, n: int):
 
 
 class FoldSolveError(RuntimeError):
-    """The Newton solve did not converge.
+    """The solve failed: no converged equilibrium at full load.
+
+    Every failure of the solver surfaces as this error: Newton not converging within the
+    smallest load step, a singular tangent, non-finite stresses or residuals (inverted
+    elements), a degenerate mesh (zero or negative element Jacobian, from scikit-fem), or a
+    non-finite solution. It is picklable (process pools, run stores).
 
     Attributes
     ----------
     load_fraction : float
         Fraction of the swelling load (0..1) reached with a converged state.
     reason : str
+        What failed (the last failure of a Newton step for non-convergence).
+    iterations : int
+        Newton iterations spent.
     """
 
     def __init__(self, reason: str, load_fraction: float, iterations: int = 0):
@@ -68,6 +79,57 @@ class FoldSolveError(RuntimeError):
 
     def __reduce__(self):  # picklable across process pools
         return (type(self), (self.reason, self.load_fraction, self.iterations))
+
+
+@contextlib.contextmanager
+def quiet_numerics() -> Iterator[None]:
+    """Silence floating-point warnings of numpy and scipy inside a solve; log them at DEBUG.
+
+    The solver checks every state for non-finite values itself and reports failures as
+    :class:`FoldSolveError`, so numpy's ``RuntimeWarning`` (overflow, invalid value) and scipy's
+    ``LinAlgWarning``/``MatrixRankWarning`` of trial states carry no information for the caller
+    and are not shown. Filters that turn a warning into an error (``-W error``) still apply.
+    ``warnings.catch_warnings`` is process-global: do not run solves in several threads.
+    """
+    with np.errstate(all="ignore"), warnings.catch_warnings(record=True) as caught:
+        try:
+            yield
+        finally:
+            for w in caught:
+                log.debug("captured %s: %s", w.category.__name__, w.message)
+
+
+#: Smallest element extent relative to the largest coordinate: below it the nodes of an
+#: element differ only in their last ~4 significant digits (1e-12 = ~4500 ulps), so the
+#: element's geometry, Jacobian and stiffness are round-off.
+MESH_RESOLUTION = 1e-12
+
+
+def make_basis(mesh, element, intorder: int) -> Basis:
+    """``skfem.Basis`` of a mesh; a degenerate mesh raises FoldSolveError (load fraction 0).
+
+    Degenerate: an element extent (along any axis) below :data:`MESH_RESOLUTION` times the
+    largest coordinate, non-finite coordinates, or a zero, negative or non-finite Jacobian
+    (scikit-fem raises a bare ``Exception("Zero Jacobian determinant")`` for these). The
+    validated fold parameters (``model.params.MIN_LAYER``) never come near this bound.
+    """
+    p, t = np.asarray(mesh.p), np.asarray(mesh.t)
+    if not np.all(np.isfinite(p)):
+        raise FoldSolveError("degenerate mesh: non-finite node coordinates", 0.0)
+    ext = np.min(p[:, t].max(axis=1) - p[:, t].min(axis=1))
+    scale = max(float(np.max(np.abs(p))), 1e-300)
+    if ext < MESH_RESOLUTION * scale:
+        raise FoldSolveError(f"degenerate mesh: element extent {ext:.3g} mm below "
+                             f"{MESH_RESOLUTION:g} x the coordinates ({scale:.3g} mm)", 0.0)
+    try:
+        with np.errstate(all="ignore"):
+            b = Basis(mesh, element, intorder=intorder)
+    except Exception as err:  # scikit-fem raises a bare Exception
+        raise FoldSolveError(f"degenerate mesh: {err}", 0.0) from err
+    if not (np.all(np.isfinite(b.dx)) and np.all(b.dx > 0.0)):
+        raise FoldSolveError("degenerate mesh: element with a zero, negative or non-finite "
+                             "Jacobian", 0.0)
+    return b
 
 
 @dataclass(frozen=True)
@@ -172,7 +234,7 @@ class FoldSolver:
     def __init__(self, hmesh: HingeMesh, options: SolverOptions | None = None):
         self.options = options or SolverOptions()
         self.hmesh = hmesh
-        self.basis = Basis(hmesh.mesh, ElementQuad2(), intorder=self.options.intorder)
+        self.basis = make_basis(hmesh.mesh, ElementQuad2(), self.options.intorder)
         b = self.basis
         self.nb = b.Nbfun
         self.nel = hmesh.mesh.nelements
@@ -209,7 +271,7 @@ class FoldSolver:
         return new
 
     def _set_quadrature(self):
-        b = Basis(self.hmesh.mesh, ElementQuad2(), intorder=self.options.intorder)
+        b = make_basis(self.hmesh.mesh, ElementQuad2(), self.options.intorder)
         self.basis = b
         self.dN = np.stack([b.basis[a][0].grad for a in range(self.nb)])  # (nb, 2, nel, nq)
         self.dx = b.dx  # (nel, nq)
@@ -449,11 +511,23 @@ class FoldSolver:
 
     @staticmethod
     def factorize(K):
-        """Sparse LU of the (symmetric) tangent: SuperLU in symmetric mode."""
-        return splu(
-            K, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.01,
-            options={"SymmetricMode": True},
-        )
+        """Sparse LU of the (symmetric) tangent: SuperLU in symmetric mode.
+
+        Raises
+        ------
+        FloatingPointError
+            The tangent is singular or not finite (SuperLU's RuntimeError); the caller cuts the
+            step or raises :class:`FoldSolveError`.
+        """
+        if not np.all(np.isfinite(K.data)):
+            raise FloatingPointError("non-finite tangent")
+        try:
+            return splu(
+                K, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.01,
+                options={"SymmetricMode": True},
+            )
+        except RuntimeError as err:  # "Factor is exactly singular"
+            raise FloatingPointError(f"singular tangent ({err})") from err
 
     def initial_state(self) -> np.ndarray:
         u = np.zeros(self.ndof)
@@ -465,24 +539,31 @@ class FoldSolver:
     def _newton(self, u, field, lam, fref, stats):
         """Newton iterations at fixed load with a backtracking energy line search.
 
-        Returns ``(u, iterations, lu)``, with ``u = None`` when it failed; ``lu`` is the last
-        factorisation (reused by the next step's predictor).
+        Returns ``(u, iterations, lu)``, with ``u = None`` when it failed (the cause in
+        ``stats["reason"]``); ``lu`` is the last factorisation (reused by the next step's
+        predictor).
         """
         opts = self.options
         lu = None
         try:
             R, K = self.residual_and_tangent(u, field, lam)
-        except FloatingPointError:
+        except FloatingPointError as err:
+            stats["reason"] = str(err)
             return None, 0, None
         E0 = None
         for it in range(1, opts.max_iter + 1):
             rn = np.linalg.norm(R)
             if not np.isfinite(rn):
+                stats["reason"] = "non-finite residual"
                 return None, it, lu
             if rn <= opts.rtol * fref:
                 stats["residual"] = rn / fref
                 return u, it - 1, lu
-            lu = self.factorize(K)
+            try:
+                lu = self.factorize(K)
+            except FloatingPointError as err:
+                stats["reason"] = str(err)
+                return None, it, None
             stats["factorizations"] += 1
             stats["iterations"] += 1
             du = lu.solve(-R)
@@ -501,12 +582,15 @@ class FoldSolver:
                     break
                 alpha *= 0.5
             else:
+                stats["reason"] = "line search found no energy decrease"
                 return None, it, lu
             u, E0 = un, En
             try:
                 R, K = self.residual_and_tangent(u, field, lam)
-            except FloatingPointError:
+            except FloatingPointError as err:
+                stats["reason"] = str(err)
                 return None, it, lu
+        stats["reason"] = f"no convergence in {opts.max_iter} iterations"
         return None, opts.max_iter, lu
 
     def _safe_energy(self, u, field, lam):
@@ -541,45 +625,71 @@ class FoldSolver:
         -------
         u : ndarray
             Nodal displacements (interleaved x, y per node; the out-of-plane stretch last
-            with generalised plane strain).
+            with generalised plane strain); always finite.
         stats : NewtonStats
 
         Raises
         ------
         FoldSolveError
-            When the step size falls below ``options.min_step``.
+            For every failure (see its docstring): the step size falls below
+            ``options.min_step``, the tangent at rest is singular, the stresses at rest are not
+            finite, or the solution is not finite. numpy/scipy warnings are logged at DEBUG
+            (:func:`quiet_numerics`), never shown.
         """
         t0 = time.perf_counter()
+        stats = {"iterations": 0, "factorizations": 0, "residual": np.nan, "reason": ""}
+        with quiet_numerics():
+            try:
+                R0, _ = self.residual_and_tangent(self.initial_state(), field, 1.0,
+                                                  need_tangent=False)
+            except FloatingPointError as err:
+                raise FoldSolveError(f"{err} at rest", 0.0) from err
+            fref = np.linalg.norm(R0)
+            if not np.isfinite(fref):
+                raise FoldSolveError("non-finite swelling force at rest", 0.0)
+            if fref == 0.0:
+                return self.initial_state(), NewtonStats(0, 0, 0, 0, time.perf_counter() - t0,
+                                                         False, 0.0)
+            warm = u0 is not None
+            u = None
+            if warm:
+                u, _, _ = self._newton(np.array(u0, dtype=float), field, 1.0, fref, stats)
+                if u is not None:
+                    if callback:
+                        callback(1.0, u)
+                    steps, cuts = 1, 0
+                else:
+                    log.debug("warm start failed (%s); stepping from rest", stats["reason"])
+            if u is None:
+                u, steps, cuts = self._step_from_rest(field, fref, stats, callback)
+            if not np.all(np.isfinite(u)):
+                raise FoldSolveError("non-finite solution", 1.0, stats["iterations"])
+        return u, NewtonStats(
+            stats["iterations"], steps, cuts, stats["factorizations"],
+            time.perf_counter() - t0, warm, stats["residual"],
+        )
+
+    def _step_from_rest(self, field, fref, stats, callback):
+        """Adaptive load stepping from the undeformed state; returns ``(u, steps, cuts)``."""
         opts = self.options
-        stats = {"iterations": 0, "factorizations": 0, "residual": np.nan}
-        R0, _ = self.residual_and_tangent(self.initial_state(), field, 1.0, need_tangent=False)
-        fref = np.linalg.norm(R0)
-        if fref == 0.0:
-            return self.initial_state(), NewtonStats(0, 0, 0, 0, time.perf_counter() - t0,
-                                                     False, 0.0)
-        warm = u0 is not None
-        if warm:
-            u, _, _ = self._newton(np.array(u0, dtype=float), field, 1.0, fref, stats)
-            if u is not None:
-                if callback:
-                    callback(1.0, u)
-                return u, NewtonStats(
-                    stats["iterations"], 1, 0, stats["factorizations"],
-                    time.perf_counter() - t0, True, stats["residual"],
-                )
-            log.debug("warm start failed; stepping from rest")
         u = self.initial_state()
         lam, dlam = 0.0, opts.initial_step
         steps = cuts = 0
         # the unstressed tangent gives the first (linear-elastic) predictor
-        lu = self.factorize(self.residual_and_tangent(u, field, 0.0)[1])
+        try:
+            lu = self.factorize(self.residual_and_tangent(u, field, 0.0)[1])
+        except FloatingPointError as err:
+            raise FoldSolveError(f"{err} at rest", 0.0) from err
         stats["factorizations"] += 1
         while lam < 1.0 - 1e-12:
             dlam = min(dlam, 1.0 - lam)
             pred = u
             if lu is not None:
                 # Euler predictor: K du = -dR/dlam dlam with the last factorisation
-                pred = u + lu.solve(-self._load_derivative(u, field, lam) * dlam)
+                try:
+                    pred = u + lu.solve(-self._load_derivative(u, field, lam) * dlam)
+                except FloatingPointError:
+                    pred = u
             un, its, lu_new = self._newton(pred, field, lam + dlam, fref, stats)
             if un is None:
                 cuts += 1
@@ -587,7 +697,8 @@ class FoldSolver:
                 if dlam < opts.min_step:
                     raise FoldSolveError(
                         "Newton did not converge and the load step fell below "
-                        f"{opts.min_step}", lam, stats["iterations"],
+                        f"{opts.min_step} (last failure: {stats['reason']})", lam,
+                        stats["iterations"],
                     )
                 continue
             u, lu = un, (lu_new or lu)
@@ -597,7 +708,4 @@ class FoldSolver:
                 callback(lam, u)
             if its <= 5:
                 dlam = min(opts.max_step, dlam * 2.0)
-        return u, NewtonStats(
-            stats["iterations"], steps, cuts, stats["factorizations"],
-            time.perf_counter() - t0, warm, stats["residual"],
-        )
+        return u, steps, cuts

@@ -117,3 +117,68 @@ def test_every_row_is_consistent():
         assert p.doc and p.name.isidentifier()
         if p.kind == "float" and p.low is not None:
             assert math.isfinite(p.low)
+
+
+@pytest.mark.parametrize(
+    "params, name, allowed",
+    [
+        ({"h_gel": 1e-300}, "h_gel", "[0.001, 5] mm"),
+        ({"h_pdms": 1e-300}, "h_pdms", "[0.001, 5] mm"),
+        ({"hinge_width": 1e-300}, "hinge_width", "[0.001, 20] mm"),
+        ({"hinge_width": float("inf")}, "hinge_width", "finite"),
+        ({"overlap": 0.0}, "overlap", "[0.001, 100] mm"),
+        ({"panel_thickness": 1e-9}, "panel_thickness", "[0.001, 5] mm"),
+        ({"h_pdms": 0.7995}, "h_pdms", "panel_thickness - 0.001"),  # groove depth 0.5 um
+        ({"E_gel": True}, "E_gel", "finite number"),
+        ({"E_gel": "22"}, "E_gel", "finite number"),
+        ({"E_gel": 1e-300}, "E_gel", "[1e-06, 1e+09] kPa"),
+        ({"E_pdms": 1e300}, "E_pdms", "[1e-06, 1e+09] kPa"),
+        ({"nu_gel": float("nan")}, "nu_gel", "(-1, 0.5)"),
+        ({"refine": True}, "refine", "integer in [1, 8]"),
+        ({"refine": 2.0}, "refine", "integer in [1, 8]"),
+        ({"refine": 9}, "refine", "integer in [1, 8]"),
+        ({"generalized_plane_strain": "no"}, "generalized_plane_strain", "True or False"),
+        ({"generalized_plane_strain": 1}, "generalized_plane_strain", "True or False"),
+        ({"variant": 1}, "variant", "'groove'"),
+        ({"bc": None}, "bc", "'symmetry', 'encastre'"),
+    ],
+)
+def test_bad_values_name_the_field_and_the_allowed_range(params, name, allowed):
+    with pytest.raises(ValueError, match=name) as info:
+        model.fold_angle(**params)
+    assert allowed in str(info.value)
+
+
+def test_numpy_scalars_are_accepted_and_converted():
+    import numpy as np
+
+    s = parse(h_gel=np.float64(0.7), refine=np.int64(2), generalized_plane_strain=np.bool_(True),
+              E_gel=np.int32(20))
+    assert type(s["h_gel"]) is float and type(s["refine"]) is int
+    assert s["generalized_plane_strain"] is True and s["E_gel"] == 20.0
+
+
+def test_thinnest_layers_solve_with_the_thin_layer_scaling():
+    # at and just above MIN_LAYER the solve converges and the angle is linear in the gel
+    # thickness and in the hinge width (a thin swelling layer bends the strip in proportion)
+    m = params.MIN_LAYER
+    a1, a2 = model.fold_angle(h_gel=m), model.fold_angle(h_gel=2 * m)
+    assert 0.0 < a1 < 0.1 and a2 / a1 == pytest.approx(2.0, rel=0.02)
+    w1, w2 = model.fold_angle(hinge_width=m), model.fold_angle(hinge_width=2 * m)
+    assert 0.0 < w1 < 0.1 and w2 / w1 == pytest.approx(2.0, rel=0.05)
+
+
+@pytest.mark.parametrize("argv, field", [
+    (["--h-gel", "1e-300"], "h_gel"),
+    (["--h-pdms", "1e-300"], "h_pdms"),
+    (["--hinge-width", "1e-300", "--json"], "hinge_width"),
+    (["--refine", "0"], "refine"),
+])
+def test_cli_degenerate_geometry_is_exit_2_one_line(capsys, argv, field):
+    from foldq.studies.cli import main
+
+    rc = main(["angle", *argv])
+    out, err = capsys.readouterr()
+    assert rc == 2 and out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and field in lines[0] and "[" in lines[0]

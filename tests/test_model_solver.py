@@ -290,3 +290,104 @@ def test_contact_kernel_fd(depth, where):
                                    atol=1e-6 * np.abs(K).max())
     # the slave is pushed up (away from the panel), the reaction acts on the master nodes
     assert f[7] < 0 and f[1] + f[3] + f[5] > 0
+
+
+# ------------------------------------------------------- every failure is FoldSolveError
+def _check_error(err: FoldSolveError, text: str, fraction: float | None = 0.0):
+    import pickle
+
+    assert text in err.reason
+    if fraction is not None:
+        assert err.load_fraction == fraction
+    back = pickle.loads(pickle.dumps(err))
+    assert type(back) is FoldSolveError and str(back) == str(err)
+
+
+@pytest.mark.parametrize("kw", [{"h_gel": 1e-300}, {"h_pdms": 1e-300}, {"hinge_width": 1e-300},
+                                {"hinge_width": 1e-12}])
+def test_degenerate_mesh_is_fold_solve_error(kw):
+    # HingeGeometry alone allows these (model.params rejects them first); the solver must not
+    # raise scikit-fem's bare Exception, SuperLU's RuntimeError or return an angle from NaNs
+    with pytest.raises(FoldSolveError) as info:
+        FoldSolver(build_mesh(HingeGeometry(**kw), MeshSpec()))
+    _check_error(info.value, "degenerate mesh")
+
+
+def test_zero_jacobian_from_scikit_fem_is_fold_solve_error():
+    # two nodes on top of each other in one element: extent check passes, Jacobian is zero
+    from foldq.model.solver import make_basis
+    from skfem import ElementQuad2, MeshQuad
+
+    mesh = MeshQuad(np.array([[0.0, 1.0, 1.0, 1.0], [0.0, 0.0, 1.0, 0.0]]),
+                    np.array([[0], [1], [2], [3]]))
+    with pytest.raises(FoldSolveError) as info:
+        make_basis(mesh, ElementQuad2(), 4)
+    _check_error(info.value, "degenerate mesh")
+
+
+def test_singular_tangent_is_fold_solve_error():
+    # no stiffness in the PDMS: the panel nodes have empty rows, the tangent at rest is singular
+    solver, field = _solver()
+    gel = (solver.hmesh.material == 1)[:, None]
+    soft = dataclasses.replace(field, mu=np.where(gel, field.mu, 0.0),
+                               kappa=np.where(gel, field.kappa, 0.0))
+    with pytest.raises(FoldSolveError) as info:
+        solver.solve(soft)
+    _check_error(info.value, "singular tangent")
+    import scipy.sparse as sp
+
+    with pytest.raises(FloatingPointError, match="singular"):
+        FoldSolver.factorize(sp.csc_matrix(np.array([[1.0, 0.0], [0.0, 0.0]])))
+
+
+def test_nan_material_is_fold_solve_error():
+    solver, field = _solver()
+    bad = dataclasses.replace(field, mu=np.where(solver.hmesh.material[:, None] == 1,
+                                                 np.nan, field.mu))
+    with pytest.raises(FoldSolveError) as info:
+        solver.solve(bad)
+    _check_error(info.value, "non-finite")
+
+
+def test_non_finite_result_is_never_an_angle():
+    from foldq.model.fold import FoldModel
+
+    solver, field = _solver()
+    u, stats = solver.solve(field)
+    u[::7] = np.nan
+    with pytest.raises(FoldSolveError) as info:
+        FoldModel._result(solver, u, stats, {})
+    _check_error(info.value, "non-finite fold angle", 1.0)
+
+
+def test_non_convergence_reason_names_the_last_failure():
+    solver, field = _solver(spec=MeshSpec())
+    solver.options = dataclasses.replace(solver.options, max_iter=2, initial_step=0.25,
+                                         min_step=0.05)
+    with pytest.raises(FoldSolveError) as info:
+        solver.solve(field)
+    _check_error(info.value, "last failure: no convergence in 2 iterations", None)
+
+
+def test_failed_solves_print_nothing(capfd, recwarn, caplog):
+    # a physical non-convergence (nearly incompressible PDMS) and a degenerate mesh: the
+    # error is raised; no warnings, nothing on stderr, no log record at WARNING or above
+    # (which Python's last-resort handler would print when the caller configured no logging)
+    import logging
+
+    from foldq.model.fold import FoldModel
+
+    caplog.set_level(logging.DEBUG, logger="foldq.model")
+    from foldq.model.spec import parse
+
+    with pytest.raises(FoldSolveError):
+        fold_angle(nu_pdms=0.499999)
+    spec = parse()
+    bad = dataclasses.replace(spec, geometry=HingeGeometry(hinge_width=1e-300))
+    with pytest.raises(FoldSolveError):
+        FoldModel().solve_spec(bad)
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""
+    assert len(recwarn) == 0
+    assert [r for r in caplog.records if r.levelno >= logging.WARNING] == []
+    assert any("fold solve failed" in r.getMessage() for r in caplog.records)  # at DEBUG
