@@ -29,12 +29,12 @@ from types import SimpleNamespace
 
 import numpy as np
 import scipy.sparse as sp
-from skfem import Basis, ElementHex1, ElementHex2, MeshHex
+from skfem import ElementHex1, ElementHex2, MeshHex
 
 from .fold import material_field
 from .mechanics import tangent
 from .mesh import HingeMesh, build_mesh
-from .solver import FoldSolver, NewtonStats, SolverOptions, csr_pattern
+from .solver import FoldSolver, NewtonStats, SolverOptions, csr_pattern, make_basis
 from .spec import parse
 
 __all__ = ["Solid3DResult", "Solid3DSolver", "extrude", "solve_fold_3d"]
@@ -116,7 +116,7 @@ class Solid3DSolver(FoldSolver):
         self.hmesh = hmesh
         self.mesh3d, self.material3d = extrude(hmesh, half_width, n_z, z_ratio)
         self.element = ElementHex2() if quadratic else ElementHex1()
-        self.basis = Basis(self.mesh3d, self.element, intorder=self.options.intorder)
+        self.basis = make_basis(self.mesh3d, self.element, self.options.intorder)
         b = self.basis
         self.nb = b.Nbfun
         self.nel = self.mesh3d.nelements
