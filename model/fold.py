@@ -99,7 +99,7 @@ def panel_rotation(hmesh: HingeMesh, doflocs: np.ndarray, u: np.ndarray) -> floa
     For ``variant="bilayer"`` (no panel) the rotation of the free end cross-section.
     """
     g = hmesh.geometry
-    x0 = g.gel_end if g.variant != "bilayer" else 0.0
+    x0 = max(g.gel_end, g.panel_start) if g.variant != "bilayer" else 0.0
     sel = doflocs[0] >= x0 + 0.5 * (g.half_length - x0) if g.variant != "bilayer" else (
         doflocs[0] >= g.half_length - 1e-9
     )
@@ -237,7 +237,7 @@ class FoldModel:
 
     #: Parameters of the reference solve taken from the spec (they fix the mesh topology).
     _REFERENCE_KEEP = ("variant", "energy", "bc", "generalized_plane_strain", "refine",
-                       "panel_thickness", "strip_length", "overlap")
+                       "panel_thickness", "strip_length", "overlap", "bridge_margin", "bond")
 
     def _reference_start(self, key, solver, spec: FoldSpec):
         if key not in self._start:

@@ -12,6 +12,9 @@ strip) nor the exact hinge cross-section. Variants:
     The groove, plus the part of the gel above the panel top spreading over each panel by
     ``overlap`` mm (an over-printed gel cap).
 
+    With ``bond="floor"`` the gel's interfaces with the groove walls (and the cap's underside)
+    slide without friction instead (split nodes, penalty contact; see ``bond``).
+
     Limit: the cap is bonded to the stiff panel, so its in-plane swelling is suppressed; at
     the paper's swelling strain (0.90) its elastic compressive stretch ``1 / (1 + eps)`` passes
     the creasing threshold of a neo-Hookean surface (about 0.65, reached near eps = 0.55) and
@@ -20,6 +23,13 @@ strip) nor the exact hinge cross-section. Variants:
     the target geometry) the solve raises ``FoldSolveError`` at a load fraction of 0.6-0.75;
     thick caps (>= 0.45 mm, samples 1-3) converge, the angle changing by about 0.3 deg from
     ``refine=1`` to ``refine=2``. Use ``"groove"`` for converged numbers.
+``"bridge"``
+    A thinned PDMS section (a bridge of thickness ``h_pdms``) longer than the gel: the gel of
+    length ``hinge_width`` sits on the bridge's top face only, and the bare bridge extends
+    ``bridge_margin`` mm beyond each gel end before the 0.8 mm panel starts. The gel's end faces
+    are free (not bonded to the panel walls), so the hinge bends as a bilayer of length
+    ``hinge_width`` plus a passive thin PDMS section; ``bridge_margin -> 0`` with a bond would
+    be the groove.
 ``"bilayer"``
     A uniform gel-on-PDMS strip of length ``strip_length`` with no panels (for verification
     against beam theory).
@@ -33,10 +43,12 @@ import numpy as np
 
 from .params import default, row
 
-__all__ = ["HingeGeometry", "VARIANTS"]
+__all__ = ["BONDS", "HingeGeometry", "VARIANTS"]
 
 #: Cross-section variants (the ``variant`` row of ``model.params.TABLE``).
 VARIANTS = row("variant").choices
+#: Gel-PDMS bond options (the ``bond`` row of ``model.params.TABLE``).
+BONDS = row("bond").choices
 
 
 @dataclass(frozen=True)
@@ -57,10 +69,19 @@ class HingeGeometry:
         Thickness of the PDMS panels (0.8 mm).
     strip_length : float
         Total strip length (20 mm); the model is the half ``x in [0, strip_length / 2]``.
-    variant : {"groove", "overlap", "bilayer"}
+    variant : {"groove", "overlap", "bridge", "bilayer"}
     overlap : float
         Gel overhang over each panel for ``variant="overlap"``.
+    bridge_margin : float
+        Length (mm) of bare thinned PDMS beyond each gel end for ``variant="bridge"``.
+    bond : {"full", "floor"}
+        ``"full"``: the gel is bonded to every PDMS face it touches (groove floor, groove
+        walls, the panel top under an over-printed cap). ``"floor"``: bonded to the groove
+        floor only; its interfaces with the groove walls and the panel top slide without
+        friction (split nodes and penalty contact, no tie, separation allowed).
     """
+
+
 
     h_gel: float = default("h_gel")
     h_pdms: float = default("h_pdms")
@@ -69,6 +90,8 @@ class HingeGeometry:
     strip_length: float = default("strip_length")
     variant: str = default("variant")
     overlap: float = default("overlap")
+    bridge_margin: float = default("bridge_margin")
+    bond: str = default("bond")
 
     def __post_init__(self):
         for name, lo, hi in (
@@ -95,6 +118,18 @@ class HingeGeometry:
                 raise ValueError(
                     f"hinge_width must be < strip_length - 2 = {self.strip_length - 2.0} mm "
                     f"(panels at least 1 mm long each), got {self.hinge_width!r}"
+                )
+        if self.bond not in BONDS:
+            raise ValueError(f"bond must be one of {BONDS}, got {self.bond!r}")
+        if self.bond == "floor" and self.variant not in ("groove", "overlap"):
+            raise ValueError(
+                f"bond='floor' needs variant 'groove' or 'overlap', got {self.variant!r}")
+        if self.variant == "bridge":
+            room = 0.5 * (self.strip_length - self.hinge_width) - 1.0
+            if not (0.0 < self.bridge_margin < room):
+                raise ValueError(
+                    f"bridge_margin must be in (0, {room}) mm (panels at least 1 mm long), "
+                    f"got {self.bridge_margin!r}"
                 )
         if self.variant == "overlap":
             if not (0.0 < self.overlap < 0.5 * (self.strip_length - self.hinge_width) - 0.5):
@@ -130,6 +165,76 @@ class HingeGeometry:
             return self.half_width + self.overlap
         return self.half_width
 
+    @property
+    def panel_start(self) -> float:
+        """x at which the full-thickness panel starts in the half model (mm)."""
+        if self.variant == "bilayer":
+            return self.half_length
+        if self.variant == "bridge":
+            return self.half_width + self.bridge_margin
+        return self.half_width
+
+    def sliding(self, x, y, tol: float = 1e-9) -> np.ndarray:
+        """Points on a gel-PDMS interface that slides (``bond="floor"``): groove walls and the
+        panel top under the cap, the groove-floor corner excluded (vectorised)."""
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        if self.bond != "floor":
+            return np.zeros(np.broadcast(x, y).shape, dtype=bool)
+        xw, pt = self.half_width, self.panel_thickness
+        wall = (np.abs(x - xw) < tol) & (y > self.h_pdms + tol) & (y < pt + tol)
+        cap = (np.abs(y - pt) < tol) & (x > xw - tol) & (x < self.gel_end + tol)
+        return wall | cap
+
+    def contact_nodes(self, loc: np.ndarray, is_gel: np.ndarray, is_pdms: np.ndarray,
+                      tol: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
+        """Slave nodes (free or sliding gel faces) and the ordered master chain they may touch.
+
+        Parameters
+        ----------
+        loc : ndarray, shape (2, nnodes)
+            Reference node coordinates (mm).
+        is_gel, is_pdms : ndarray of bool, shape (nnodes,)
+            Node belongs to a gel / PDMS element (both on a bonded interface).
+
+        Returns
+        -------
+        slave, master : ndarray of int
+            ``"groove"``/``"overlap"`` bonded: the gel face at ``x = gel_end`` above the panel
+            top against the panel top within ``3 (gel_top - panel_thickness) + 0.5`` mm of the
+            corner. ``"bridge"``: the whole gel end face against the chain bare bridge top ->
+            panel wall -> panel top. ``bond="floor"``: every gel node on the walls, the cap
+            underside and the free end face against the chain groove wall -> panel top.
+            Empty for ``"bilayer"`` and a bonded groove whose gel does not stand proud.
+        """
+        empty = np.zeros(0, dtype=int)
+        pt, xc, h2 = self.panel_thickness, self.gel_end, self.h_pdms
+        if self.variant == "bilayer":
+            return empty, empty
+        if self.variant != "bridge" and self.bond == "full":
+            if self.gel_top <= pt + 1e-6:
+                return empty, empty
+            slave = np.flatnonzero((np.abs(loc[0] - xc) < tol) & (loc[1] > pt + tol))
+            reach = xc + 3.0 * (self.gel_top - pt) + 0.5
+            top = np.flatnonzero((np.abs(loc[1] - pt) < tol) & (loc[0] > xc - tol)
+                                 & (loc[0] <= reach + tol))
+            return slave, top[np.argsort(loc[0, top])]
+        xs = self.panel_start
+        face = (np.abs(loc[0] - xc) < tol) & (loc[1] > h2 + tol)
+        slave = np.flatnonzero(is_gel & ~is_pdms & (face | self.sliding(*loc)))
+        if self.variant == "bridge":
+            slave = np.flatnonzero(face)
+        reach = max(xs, xc) + 3.0 * max(self.gel_top - pt, 0.0) + 0.5
+        bridge = (np.abs(loc[1] - h2) < tol) & (loc[0] > xc - tol) & (loc[0] < xs + tol)
+        wall = (np.abs(loc[0] - xs) < tol) & (loc[1] > h2 - tol) & (loc[1] < pt - tol)
+        top = (np.abs(loc[1] - pt) < tol) & (loc[0] > xs - tol) & (loc[0] <= reach + tol)
+        master = np.flatnonzero(is_pdms & (bridge | wall | top))
+        # arc length along the chain orders it
+        m = master
+        arc = np.where(bridge[m] & ~wall[m], loc[0, m],
+                       np.where(wall[m], xs + loc[1, m] - h2, xs + pt - h2 + loc[0, m] - xs))
+        return slave, master[np.argsort(arc, kind="stable")]
+
     def material_at(self, x, y):
         """Material id at points: 0 PDMS, 1 gel, -1 void (vectorised)."""
         x = np.asarray(x, dtype=float)
@@ -142,7 +247,9 @@ class HingeGeometry:
         hinge = x < self.half_width
         mat[hinge & (y < self.h_pdms)] = 0
         mat[hinge & (y >= self.h_pdms) & (y < self.gel_top)] = 1
-        mat[~hinge & (y < self.panel_thickness)] = 0
+        panel = x >= self.panel_start
+        mat[~hinge & ~panel & (y < self.h_pdms)] = 0
+        mat[panel & (y < self.panel_thickness)] = 0
         if self.variant == "overlap":
             cap = (~hinge) & (x < self.gel_end)
             mat[cap & (y >= self.panel_thickness) & (y < self.gel_top)] = 1

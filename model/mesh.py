@@ -25,7 +25,7 @@ __all__ = ["MeshSpec", "HingeMesh", "build_mesh"]
 _TOL = 1e-9
 
 
-_COUNTS = ("n_pdms", "n_mid", "n_top", "n_hinge", "n_overlap", "n_panel")
+_COUNTS = ("n_pdms", "n_mid", "n_top", "n_hinge", "n_overlap", "n_bridge", "n_panel")
 _RATIOS = ("q_hinge", "q_mid", "q_top")
 
 
@@ -51,6 +51,8 @@ class MeshSpec:
         Elements along the half hinge (``0 < x < hinge_width / 2``), graded towards the edge.
     n_overlap : int
         Elements along the gel overhang (``variant="overlap"`` only), uniform.
+    n_bridge : int
+        Elements along the bare bridge (``variant="bridge"`` only), graded towards both ends.
     n_panel : int
         Elements along each panel, geometrically growing away from the hinge.
     q_hinge, q_mid, q_top : float
@@ -64,6 +66,7 @@ class MeshSpec:
     n_top: int = 4
     n_hinge: int = 7
     n_overlap: int = 2
+    n_bridge: int = 4
     n_panel: int = 6
     q_hinge: float = 1.25
     q_mid: float = 1.0
@@ -174,6 +177,12 @@ def _x_points(g: HingeGeometry, spec: MeshSpec) -> np.ndarray:
         parts.append(xo[1:])
         x_panel0 = g.gel_end
         first = min(first, xo[1] - xo[0])
+    elif g.variant == "bridge":
+        # bare bridge: graded towards both ends (gel end and panel wall are corners)
+        xb = _geometric(g.half_width, g.panel_start, spec.n_bridge, spec.q_hinge, "both")
+        parts.append(xb[1:])
+        x_panel0 = g.panel_start
+        first = min(first, xb[-1] - xb[-2])
     parts.append(_panel_spacing(x_panel0, g.half_length, spec.n_panel, first)[1:])
     return np.concatenate(parts)
 
@@ -193,6 +202,22 @@ def _y_points(g: HingeGeometry, spec: MeshSpec) -> np.ndarray:
     if top > pt + 1e-6:
         parts.append(_geometric(pt, top, spec.n_top, spec.q_top, small_at_end=False)[1:])
     return np.concatenate(parts)
+
+
+def _split_sliding(g: HingeGeometry, p: np.ndarray, t: np.ndarray, mat: np.ndarray):
+    """Give the gel its own copy of every vertex on a sliding interface (``g.sliding``)."""
+    gel_v = np.unique(t[:, mat == 1])
+    pdms_v = np.unique(t[:, mat == 0])
+    shared = np.intersect1d(gel_v, pdms_v)
+    split = shared[g.sliding(p[0, shared], p[1, shared])]
+    new_id = -np.ones(p.shape[1], dtype=int)
+    new_id[split] = p.shape[1] + np.arange(split.size)
+    t = t.copy()
+    tg = t[:, mat == 1]
+    hit = new_id[tg] >= 0
+    tg[hit] = new_id[tg[hit]]
+    t[:, mat == 1] = tg
+    return np.hstack([p, p[:, split]]), t
 
 
 def build_mesh(geometry: HingeGeometry, spec: MeshSpec | None = None) -> HingeMesh:
@@ -228,5 +253,8 @@ def build_mesh(geometry: HingeGeometry, spec: MeshSpec | None = None) -> HingeMe
     used = np.unique(t)
     remap = -np.ones(p.shape[1], dtype=int)
     remap[used] = np.arange(used.size)
-    mesh = MeshQuad(np.ascontiguousarray(p[:, used]), np.ascontiguousarray(remap[t]))
+    p, t = p[:, used], remap[t]
+    if g.bond != "full":
+        p, t = _split_sliding(g, p, t, mat)
+    mesh = MeshQuad(np.ascontiguousarray(p), np.ascontiguousarray(t))
     return HingeMesh(mesh=mesh, material=mat, geometry=g, spec=spec)

@@ -315,16 +315,14 @@ class FoldSolver:
         g = self.hmesh.geometry
         if not self.options.contact or g.variant == "bilayer":
             return
-        loc = self.basis.doflocs
-        xc, pt, tol = g.gel_end, g.panel_thickness, 1e-9
-        if g.gel_top <= pt + 1e-6:
-            return
-        self._slave = np.flatnonzero((np.abs(loc[0] - xc) < tol) & (loc[1] > pt + tol))
-        reach = xc + 3.0 * (g.gel_top - pt) + 0.5
-        top = np.flatnonzero(
-            (np.abs(loc[1] - pt) < tol) & (loc[0] > xc - tol) & (loc[0] <= reach + tol)
-        )
-        self._master = top[np.argsort(loc[0, top])]
+        edofs = self.basis.element_dofs  # (nb, nel) scalar dofs
+        n = self.basis.N
+        gel = self.hmesh.material == 1
+        is_gel = np.zeros(n, dtype=bool)
+        is_pdms = np.zeros(n, dtype=bool)
+        is_gel[edofs[:, gel].ravel()] = True
+        is_pdms[edofs[:, ~gel].ravel()] = True
+        self._slave, self._master = g.contact_nodes(self.basis.doflocs, is_gel, is_pdms)
 
     def _contact(self, u, field, need_tangent):
         """Penalty energy, force and tangent of the gel-panel contact.

@@ -1,0 +1,158 @@
+"""Cross-section variants of the model-form study (issue 10): each with a limit it must reach."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+from foldq.model.analytic import timoshenko_curvature
+from foldq.model.fold import FoldModel, solve_fold
+from foldq.model.geometry import HingeGeometry
+from foldq.model.mesh import build_mesh
+from foldq.studies.bench_limits import fe_curvature
+from foldq.studies.hypotheses import (
+    HypothesesConfig,
+    Variant,
+    choose_default,
+    experimental_angles,
+)
+
+SAMPLES = ((0.923, 0.492), (0.779, 0.473), (0.828, 0.470), (0.586, 0.369), (0.640, 0.394))
+
+
+def test_bridge_margin_carries_no_moment():
+    """The bare PDMS beyond the gel is load-free, so the angle does not depend on its length
+    (as long as the gel's end face does not reach the panel wall)."""
+    a = [FoldModel(warm=None).angle(variant="bridge", hinge_width=2.5, bridge_margin=m)
+         for m in (0.6, 1.2)]
+    assert a[0] > 20.0
+    assert a[0] == pytest.approx(a[1], abs=0.05)
+
+
+def test_bridge_long_gel_bends_at_timoshenko_curvature():
+    """Beam limit: a 16 mm gel on a thin bridge, small swelling, curvature mid-hinge."""
+    eps = 1e-3
+    res = solve_fold(variant="bridge", hinge_width=16.0, bridge_margin=0.5, strip_length=20.0,
+                     swelling_strain=eps)
+    kappa = timoshenko_curvature(0.6, 0.4, 22.0, 2000.0, eps, nu_gel=0.28, nu_pdms=0.49)
+    assert fe_curvature(res, x_max=4.0) == pytest.approx(kappa, rel=0.02)
+
+
+def test_sliding_bond_splits_only_the_wall_nodes():
+    g_full = HingeGeometry(hinge_width=2.0)
+    g_slide = HingeGeometry(hinge_width=2.0, bond="floor")
+    m_full, m_slide = build_mesh(g_full), build_mesh(g_slide)
+    p = m_full.mesh.p
+    wall = (np.abs(p[0] - 1.0) < 1e-9) & (p[1] > 0.4 + 1e-9) & (p[1] < 0.8 + 1e-9)
+    assert m_slide.mesh.p.shape[1] - p.shape[1] == int(wall.sum())
+    # restoring the tie (merging coincident vertices) gives back the bonded mesh exactly
+    ps, ts = m_slide.mesh.p, m_slide.mesh.t
+    key = {tuple(np.round(ps[:, i], 9)): i for i in range(p.shape[1])}
+    merged = np.vectorize(lambda i: key[tuple(np.round(ps[:, i], 9))])(ts)
+    assert np.array_equal(merged, m_full.mesh.t)
+
+
+def test_sliding_walls_slide_without_penetrating():
+    """The gel slides up the frictionless wall (relative tangential motion), and the contact
+    keeps it on its own side of the deformed wall (penetration below the penalty's scale)."""
+    res = solve_fold(variant="groove", bond="floor", hinge_width=2.0, h_gel=0.6, h_pdms=0.4)
+    n_full = build_mesh(HingeGeometry(hinge_width=2.0)).mesh.p.shape[1]
+    p = res.hmesh.mesh.p  # vertex dofs come first in the quadratic basis
+    wall = np.flatnonzero((np.abs(p[0, :n_full] - 1.0) < 1e-9) & (p[1, :n_full] > 0.4 - 1e-9)
+                          & (p[1, :n_full] < 0.8 + 1e-9))
+    top = np.flatnonzero((np.abs(p[1, :n_full] - 0.8) < 1e-9) & (p[0, :n_full] > 1.0 + 1e-9)
+                         & (p[0, :n_full] < 3.0))
+    chain = np.concatenate([wall[np.argsort(p[1, wall])], top[np.argsort(p[0, top])]])
+    xw = res.deformed[:, chain]  # the PDMS surface: wall up, then the panel top
+    slip, signed = [], []
+    for i in range(n_full, p.shape[1]):  # the gel's copies of the wall vertices
+        j = int(np.argmin(np.hypot(*(p[:, :n_full] - p[:, i : i + 1]))))
+        assert np.allclose(p[:, j], p[:, i])
+        slip.append(np.hypot(*(res.deformed[:, i] - res.deformed[:, j])))
+        # signed distance to the deformed PDMS surface, positive on the gel side
+        best = np.inf
+        for a, b in zip(xw.T[:-1], xw.T[1:], strict=True):
+            d, r = b - a, res.deformed[:, i] - a
+            t = np.clip(r @ d / (d @ d), 0.0, 1.0)
+            dist = np.hypot(*(r - t * d))
+            if dist < abs(best):
+                best = dist * np.sign(d[0] * r[1] - d[1] * r[0])
+        signed.append(best)
+    assert len(slip) >= 4
+    assert max(slip) > 0.02  # the gel slid along the wall, mm
+    assert min(signed) > -0.01  # no penetration beyond the penalty's scale, mm
+
+
+def test_bonded_groove_unchanged_by_the_variant_options():
+    """The default (bonded groove) ignores the bridge and bond options' defaults."""
+    a = FoldModel(warm=None).angle()
+    b = FoldModel(warm=None).angle(bridge_margin=1.3, bond="full")
+    assert a == b
+
+
+@pytest.mark.parametrize("bad", [dict(bond="glued"), dict(variant="bridge", bridge_margin=0.0),
+                                 dict(variant="bilayer", bond="floor")])
+def test_variant_options_reject_bad_values(bad):
+    with pytest.raises(ValueError):
+        HingeGeometry(**bad)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kw", [dict(variant="bridge", hinge_width=2.5595, bridge_margin=0.5)])
+def test_variant_converges_at_every_sample(kw):
+    fm = FoldModel(warm=None)
+    for h_gel, h_pdms in ((0.6, 0.4), *SAMPLES):
+        for E in (11.0, 22.0, 33.0):
+            assert np.isfinite(fm.angle(h_gel=h_gel, h_pdms=h_pdms, E_gel=E, **kw))
+
+
+def test_experimental_angles_match_the_shipped_data():
+    df = pd.read_csv("studies/data/paper_samples.csv")
+    np.testing.assert_allclose(experimental_angles(), df["angle_deg"], atol=0.05)
+
+
+def _frame(scores, seconds=(0.2, 0.2, 0.2), converged=(True, True, True),
+           theta_t=(52.0, 52.0, 52.0)):
+    return pd.DataFrame({
+        "variant": ["beam", "groove", "other"], "score": [0.1, *scores],
+        "seconds_per_solve": [1e-5, *seconds[1:]], "converged_all": [True, *converged[1:]],
+        "theta_t": [52.0, *theta_t[1:]],
+    })
+
+
+def test_rule_switches_only_on_a_clear_win():
+    assert choose_default(_frame((4.0, 3.0)), "groove")["chosen"] == "other"
+    # within 10 %: cannot be told apart, the current default stays
+    assert choose_default(_frame((4.0, 3.7)), "groove")["chosen"] == "groove"
+    # the beam reference row is never chosen
+    assert choose_default(_frame((4.0, 4.5)), "groove")["chosen"] == "groove"
+
+
+def test_rule_excludes_failed_slow_or_off_target_variants():
+    assert choose_default(_frame((4.0, 1.0), converged=(True, True, False)),
+                          "groove")["chosen"] == "groove"
+    assert choose_default(_frame((4.0, 1.0), seconds=(0, 0.2, 0.9)), "groove")["chosen"] == \
+        "groove"
+    assert choose_default(_frame((4.0, 1.0), theta_t=(0, 52.0, 49.0)), "groove")["chosen"] == \
+        "groove"
+
+
+def test_config_validates():
+    with pytest.raises(ValueError, match="current_default"):
+        HypothesesConfig(current_default="nope")
+    with pytest.raises(ValueError, match="unknowns"):
+        Variant("x", "y", unknowns=("a", "b", "c"))
+
+
+def test_beam_row_is_the_timoshenko_ratio():
+    """The reference row: one length scale set by theta_t = 52, so every angle is
+    52 * kappa(h) / kappa(target) (plane strain, nominal moduli)."""
+    from foldq.studies.hypotheses import VARIANTS, evaluate
+
+    row = evaluate(next(v for v in VARIANTS if v.beam))
+    assert row["theta_t"] == pytest.approx(52.0, abs=1e-3)
+    k_t = timoshenko_curvature(0.6, 0.4, 22.0, 2000.0, 0.9016)
+    for k, (hg, hp) in enumerate(SAMPLES, start=1):
+        ratio = timoshenko_curvature(hg, hp, 22.0, 2000.0, 0.9016) / k_t
+        assert row[f"theta_a[{k}]"] == pytest.approx(52.0 * ratio, rel=1e-4)
+    assert row["n_failed"] == 0
