@@ -31,6 +31,8 @@ __all__ = [
     "FoldSpec",
     "check_params",
     "defaults",
+    "material_arrays",
+    "material_field",
     "fold_angle",
     "solve_fold",
     "panel_rotation",
@@ -84,8 +86,29 @@ def material_field(solver: FoldSolver, mats: Materials, E_gel_field=None) -> Mat
         ``E_gel_field(x, y) -> E`` (kPa) at quadrature points, replacing the uniform gel
         modulus (used by model extensions such as a cross-link gradient).
     """
-    gel = (solver.hmesh.material == 1)[:, None] & np.ones((1, solver.nq), dtype=bool)
-    E_gel = mats.E_gel if E_gel_field is None else E_gel_field(*solver.qp)
+    qp = solver.qp if E_gel_field is not None else None
+    return material_arrays(solver.hmesh.material, solver.nq, mats, E_gel_field, qp)
+
+
+def material_arrays(
+    material: np.ndarray, nq: int, mats: Materials, E_gel_field=None, qp=None
+) -> MaterialField:
+    """Quadrature-point material arrays from an element material map (2D or 3D meshes).
+
+    Parameters
+    ----------
+    material : ndarray of int, shape (nelements,)
+        0 PDMS, 1 gel.
+    nq : int
+        Quadrature points per element.
+    mats : Materials
+    E_gel_field : callable, optional
+        ``E_gel_field(x, y) -> E`` (kPa), evaluated at ``qp[0], qp[1]``.
+    qp : ndarray, shape (dim, nelements, nq), optional
+        Quadrature-point coordinates (mm), needed with ``E_gel_field``.
+    """
+    gel = (material == 1)[:, None] & np.ones((1, nq), dtype=bool)
+    E_gel = mats.E_gel if E_gel_field is None else E_gel_field(*qp[:2])
     E = np.where(gel, E_gel, mats.E_pdms)
     nu = np.where(gel, mats.nu_gel, mats.nu_pdms)
     mu, kappa = lame_from_young(E, nu)

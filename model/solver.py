@@ -20,6 +20,7 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 from skfem import Basis, ElementQuad2
 
+from . import contact
 from .mechanics import energy_density, tangent_plane
 from .mesh import HingeMesh
 
@@ -299,7 +300,13 @@ class FoldSolver:
         else:
             bottom = on_plane[np.argmin(loc[1, on_plane])]
             fixed.append(np.array([2 * bottom + 1]))
-        self.fixed = np.unique(np.concatenate(fixed))
+        self._set_fixed(np.concatenate(fixed))
+
+    def _set_fixed(self, fixed: np.ndarray) -> None:
+        """Record the fixed dofs and their masks on the CSR pattern (zeroed rows/columns, unit
+        diagonal); shared by the 2D and 3D solvers, which differ only in which dofs are fixed.
+        """
+        self.fixed = np.unique(fixed)
         is_fixed = np.zeros(self.ndof, dtype=bool)
         is_fixed[self.fixed] = True
         self._zero = is_fixed[self._rows] | is_fixed[self._indices]
@@ -315,121 +322,33 @@ class FoldSolver:
         g = self.hmesh.geometry
         if not self.options.contact or g.variant == "bilayer":
             return
-        edofs = self.basis.element_dofs  # (nb, nel) scalar dofs
-        n = self.basis.N
-        gel = self.hmesh.material == 1
-        is_gel = np.zeros(n, dtype=bool)
-        is_pdms = np.zeros(n, dtype=bool)
-        is_gel[edofs[:, gel].ravel()] = True
-        is_pdms[edofs[:, ~gel].ravel()] = True
+        is_gel, is_pdms = contact.node_materials(self.basis.element_dofs,
+                                                 self.hmesh.material, self.basis.N)
         self._slave, self._master = g.contact_nodes(self.basis.doflocs, is_gel, is_pdms)
 
     def _contact(self, u, field, need_tangent):
-        """Penalty energy, force and tangent of the gel-panel contact.
+        """Penalty energy, force and tangent of the gel-panel contact (:mod:`model.contact`).
 
         Returns ``(energy, dofs, force, K)`` with ``dofs`` of shape (na, 6), ``force`` (na, 6)
         and ``K`` (na, 6, 6) for the ``na`` active node-segment pairs.
         """
         if self._slave.size == 0:
             return 0.0, None, None, None
-        gel = self.hmesh.material == 1
-        k = self.options.contact_penalty * float(np.max(field.mu[gel] if gel.any() else field.mu))
+        k = contact.penalty_stiffness(field.mu, self.hmesh.material == 1,
+                                      self.options.contact_penalty)
         loc = self.basis.doflocs
         ux = u[: self.ndof_u].reshape(-1, 2)
         xs = loc[:, self._slave].T + ux[self._slave]
         xm = loc[:, self._master].T + ux[self._master]
-        xa, d = xm[:-1], xm[1:] - xm[:-1]
-        L = np.hypot(d[:, 0], d[:, 1])
-        r = xs[:, None, :] - xa[None, :, :]
-        t = (r[..., 0] * d[:, 0] + r[..., 1] * d[:, 1]) / L**2
-        gap = (d[:, 0] * r[..., 1] - d[:, 1] * r[..., 0]) / L
-        depth = 0.5 * self.hmesh.geometry.panel_thickness
-        # gap = signed distance to the closest point of the polyline: the perpendicular gap
-        # of a segment when the projection falls inside it, the distance to a vertex
-        # otherwise (signed by the vertex normal). Continuous with a continuous gradient
-        # along the chain, so Newton sees no jump when a node slides past a vertex.
-        tc = np.clip(t, 0.0, 1.0)
-        cp = xa[None] + tc[..., None] * d[None]
-        dist = np.hypot(xs[:, None, 0] - cp[..., 0], xs[:, None, 1] - cp[..., 1])
-        jseg = np.argmin(dist, axis=1)
-        rows = np.arange(xs.shape[0])
-        tj = t[rows, jseg]
-        inner = (tj > 0.0) & (tj < 1.0)
-        nseg = np.stack([-d[:, 1], d[:, 0]], axis=1) / L[:, None]  # upward unit normals
-        # vertex index in the chain (a = jseg, b = jseg + 1) and its normal
-        kv = np.where(tj <= 0.0, jseg, jseg + 1)
-        nv = np.zeros((xm.shape[0], 2))
-        nv[:-1] += nseg
-        nv[1:] += nseg
-        nv /= np.hypot(nv[:, 0], nv[:, 1])[:, None]
-        ev = xs - xm[kv]
-        dv = np.maximum(np.hypot(ev[:, 0], ev[:, 1]), 1e-14)
-        sv = np.sign(np.sum(nv[kv] * ev, axis=1))
-        g_all = np.where(inner, gap[rows, jseg], sv * dv)
-        act = np.flatnonzero((g_all < 0.0) & (g_all > -depth))
-        if act.size == 0:
+        terms = contact.node_to_segment(xs, xm, k, 0.5 * self.hmesh.geometry.panel_thickness,
+                                        self.options.contact_smoothing, need_tangent)
+        if terms is None:
             return 0.0, None, None, None
-        js, inner, kv = jseg[act], inner[act], kv[act]
-        r, d, L = r[act, js], d[js], L[js]
-        gv = g_all[act]
-        # C2 penalty: cubic for penetrations below delta, quadratic beyond (no stiffness jump
-        # when a node touches, which would make Newton chatter on the active set)
-        dl = self.options.contact_smoothing
-        deep = gv <= -dl
-        phi = np.where(deep, 0.5 * k * (gv + 0.5 * dl) ** 2 + k * dl * dl / 24.0,
-                       -k * gv**3 / (6.0 * dl))
-        dphi = np.where(deep, k * (gv + 0.5 * dl), -k * gv * gv / (2.0 * dl))
-        d2phi = np.where(deep, k, -k * gv / dl)
-        energy = float(np.sum(phi))
-        ia, ib, isl = self._master[js], self._master[js + 1], self._slave[act]
-        nodes = np.stack([isl, ia, ib], axis=1)
+        pr = terms.pairs
+        nodes = np.stack([self._slave[pr[:, 0]], self._master[pr[:, 1]],
+                          self._master[pr[:, 2]]], axis=1)
         dofs = (2 * nodes[:, :, None] + np.arange(2)).reshape(-1, 6)
-        # segment (perpendicular) gap: g = cross(d, r) / |d|, r = xs - xa, d = xb - xa
-        c = gv * L
-        gr = np.stack([-d[:, 1], d[:, 0]], axis=1) / L[:, None]
-        rp = np.stack([r[:, 1], -r[:, 0]], axis=1)
-        gd = rp / L[:, None] - (c / L**3)[:, None] * d
-        grad = np.concatenate([gr, -gr - gd, gd], axis=1)
-        # vertex gap: g = s |xs - xv|, unit direction e
-        e = ev[act] * (sv[act] / dv[act])[:, None]
-        at_a = kv == js
-        gvert = np.zeros((act.size, 6))
-        gvert[:, :2] = e
-        gvert[at_a, 2:4] = -e[at_a]
-        gvert[~at_a, 4:] = -e[~at_a]
-        grad = np.where(inner[:, None], grad, gvert)
-        force = dphi[:, None] * grad
-        if not need_tangent:
-            return energy, dofs, force, None
-        L3 = L**3
-        crd = np.array([[0.0, -1.0], [1.0, 0.0]])
-        nr = np.stack([-d[:, 1], d[:, 0]], axis=1)
-        H_rd = crd[None] / L[:, None, None] - np.einsum("ai,aj->aij", nr, d) / L3[:, None, None]
-        H_dd = (
-            -(np.einsum("ai,aj->aij", rp, d) + np.einsum("ai,aj->aij", d, rp)) / L3[:, None, None]
-            + c[:, None, None] * (-np.eye(2)[None] / L3[:, None, None]
-                                  + 3.0 * np.einsum("ai,aj->aij", d, d) / (L**5)[:, None, None])
-        )
-        H4 = np.zeros((act.size, 4, 4))
-        H4[:, :2, 2:] = H_rd
-        H4[:, 2:, :2] = np.transpose(H_rd, (0, 2, 1))
-        H4[:, 2:, 2:] = H_dd
-        eye = np.eye(2)
-        T = np.zeros((4, 6))
-        T[:2, :2], T[:2, 2:4] = eye, -eye
-        T[2:, 2:4], T[2:, 4:] = -eye, eye
-        H6 = np.einsum("ki,akl,lj->aij", T, H4, T)
-        # vertex Hessian: s (I - e e^T) / |xs - xv| on (slave, vertex) with opposite signs
-        Hv = (sv[act] / dv[act])[:, None, None] * (eye[None] - np.einsum("ai,aj->aij", e, e))
-        Hvert = np.zeros((act.size, 6, 6))
-        Hvert[:, :2, :2] = Hv
-        for sel, off in ((at_a, 2), (~at_a, 4)):
-            Hvert[sel, :2, off:off + 2] = -Hv[sel]
-            Hvert[sel, off:off + 2, :2] = -Hv[sel]
-            Hvert[sel, off:off + 2, off:off + 2] = Hv[sel]
-        H6 = np.where(inner[:, None, None], H6, Hvert)
-        K = d2phi[:, None, None] * np.einsum("ai,aj->aij", grad, grad) + dphi[:, None, None] * H6
-        return energy, dofs, force, K
+        return terms.energy, dofs, terms.force, terms.tangent
 
     # ---------------------------------------------------------------- kernels
     def deformation_gradient(self, u: np.ndarray) -> np.ndarray:

@@ -391,3 +391,28 @@ def test_failed_solves_print_nothing(capfd, recwarn, caplog):
     assert len(recwarn) == 0
     assert [r for r in caplog.records if r.levelno >= logging.WARNING] == []
     assert any("fold solve failed" in r.getMessage() for r in caplog.records)  # at DEBUG
+
+
+def test_3d_contact_is_the_2d_contact_in_every_layer(penetrating):
+    # model.contact is shared: a 3D state that is the 2D state in every z-layer of the
+    # quadratic hexahedra (whose x-y nodes are the 2D nodes) has 3 layers x the 2D contact
+    from foldq.model.fold import material_arrays
+    from foldq.model.solid3d import Solid3DSolver
+
+    solver2, field2, u2 = penetrating
+    s3 = Solid3DSolver(solver2.hmesh, SolverOptions(), half_width=1.0, n_z=1, quadratic=True)
+    loc2, loc3 = solver2.basis.doflocs, s3.basis.doflocs
+    key = {(round(x, 9), round(y, 9)): i for i, (x, y) in enumerate(loc2.T)}
+    idx = np.array([key[(round(x, 9), round(y, 9))] for x, y in loc3[:2].T])
+    u3 = np.zeros(s3.ndof)
+    u3.reshape(-1, 3)[:, :2] = u2[: solver2.ndof_u].reshape(-1, 2)[idx]
+    e2, d2, f2, _ = solver2._contact(u2, field2, True)
+    e3, d3, f3, K3 = s3._contact(u3, material_arrays(s3.material3d, s3.nq, Materials()), True)
+    assert len(s3._layers) == 3 and e2 > 0
+    # extrude() rounds the grid lines to 1e-12 mm; the penalty's relative sensitivity to a
+    # node position is ~3 / gap ~ 300 per mm, hence agreement to ~1e-10, not to round-off
+    assert e3 == pytest.approx(3 * e2, rel=1e-9)
+    F2 = np.bincount(d2.ravel(), f2.ravel(), minlength=solver2.ndof).reshape(-1, 2)
+    F3 = np.bincount(d3.ravel(), f3.ravel(), minlength=s3.ndof).reshape(-1, 3)
+    np.testing.assert_allclose(F3[:, :2], F2[idx], rtol=1e-9, atol=1e-9 * np.abs(F2).max())
+    assert np.all(F3[:, 2] == 0.0) and K3.shape == (d3.shape[0], 6, 6)
