@@ -13,11 +13,11 @@ mid-width plane ``z = 0``, ``u_y = 0`` at the bottom node of their intersection 
 Contact (``SolverOptions.contact``, default on, as in 2D): the gel's free face at
 ``x = gel_end`` above the panel top against the panel's top face. The panel top is a surface
 extruded along z, so its normal lies in the x-y plane; the 2D node-to-segment penalty of
-:class:`model.solver.FoldSolver` is applied in every z-layer of nodes (slave nodes of a layer
-against the master chain of the same layer, x and y components only). This neglects the
-z-sliding of the gel over the panel (a second-order effect for a frictionless contact on an
-extruded surface). Without contact the gel proud of the panel top wraps around the panel
-corner and the 3D solve stops near load fraction 0.8 at the paper's swelling strain.
+:mod:`model.contact` (shared with the 2D solver) is applied in every z-layer of nodes (slave
+nodes of a layer against the master chain of the same layer, x and y components only). This
+neglects the z-sliding of the gel over the panel (a second-order effect for a frictionless
+contact on an extruded surface). Without contact the gel proud of the panel top wraps around
+the panel corner and the 3D solve stops near load fraction 0.8 at the paper's swelling strain.
 """
 
 from __future__ import annotations
@@ -25,13 +25,13 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass
-from types import SimpleNamespace
 
 import numpy as np
 import scipy.sparse as sp
 from skfem import ElementHex1, ElementHex2, MeshHex
 
-from .fold import material_field
+from . import contact
+from .fold import material_arrays
 from .mechanics import tangent
 from .mesh import HingeMesh, build_mesh
 from .solver import FoldSolver, NewtonStats, SolverOptions, csr_pattern, make_basis
@@ -123,7 +123,7 @@ class Solid3DSolver(FoldSolver):
         self.nq = b.dx.shape[1]
         self.dN = np.stack([b.basis[a][0].grad for a in range(self.nb)])  # (nb, 3, nel, nq)
         self.dx = b.dx
-        self.qp = b.global_coordinates().value
+        self.qp = np.asarray(b.global_coordinates())
         sdofs = b.element_dofs.T
         self.ndof_u = 3 * b.N
         self.ndof = self.ndof_u
@@ -153,35 +153,29 @@ class Solid3DSolver(FoldSolver):
             line = np.intersect1d(on_x, on_z)
             bottom = line[np.argmin(loc[1, line])]
             fixed += [3 * on_z + 2, np.array([3 * bottom + 1])]
-        self.fixed = np.unique(np.concatenate(fixed))
-        is_fixed = np.zeros(self.ndof, dtype=bool)
-        is_fixed[self.fixed] = True
-        self._zero = is_fixed[self._rows] | is_fixed[self._indices]
-        self._diag_fixed = np.flatnonzero(
-            self._zero & (self._rows == self._indices) & is_fixed[self._rows]
-        )
-        self.free = np.flatnonzero(~is_fixed)
+        self._set_fixed(np.concatenate(fixed))
 
     def _build_contact(self):
-        """Slave nodes and master chain of every z-layer (see the module docstring)."""
+        """Slave nodes and master chain of every z-layer (see the module docstring).
+
+        ``HingeGeometry.contact_nodes`` chooses them from the x-y coordinates (as in 2D); each
+        z-layer keeps its own nodes, the chain in the geometry's order.
+        """
         self._slave = self._master = np.zeros(0, dtype=int)
         self._layers = []
         g = self.hmesh.geometry
         if not self.options.contact or g.variant == "bilayer":
             return
-        if g.gel_top <= g.panel_thickness + 1e-6:
-            return
         loc = self.basis.doflocs
-        xc, pt, tol = g.gel_end, g.panel_thickness, 1e-9
-        reach = xc + 3.0 * (g.gel_top - pt) + 0.5
-        slave = (np.abs(loc[0] - xc) < tol) & (loc[1] > pt + tol)
-        top = (np.abs(loc[1] - pt) < tol) & (loc[0] > xc - tol) & (loc[0] <= reach + tol)
+        is_gel, is_pdms = contact.node_materials(self.basis.element_dofs, self.material3d,
+                                                 self.basis.N)
+        slave, master = g.contact_nodes(loc[:2], is_gel, is_pdms)
         for z in np.unique(np.round(loc[2, slave], 9)):
             layer = np.abs(loc[2] - z) < 1e-7
-            sl = np.flatnonzero(slave & layer)
-            ma = np.flatnonzero(top & layer)
+            sl = slave[layer[slave]]
+            ma = master[layer[master]]
             if sl.size and ma.size > 1:
-                self._layers.append((sl, ma[np.argsort(loc[0, ma])]))
+                self._layers.append((sl, ma))
         if self._layers:
             self._slave = np.concatenate([sl for sl, _ in self._layers])
 
@@ -193,23 +187,23 @@ class Solid3DSolver(FoldSolver):
         """
         if not self._layers:
             return 0.0, None, None, None
-        n = self.basis.doflocs.shape[1]
-        u2 = u.reshape(n, 3)[:, :2].ravel()
-        view = SimpleNamespace(
-            basis=SimpleNamespace(doflocs=self.basis.doflocs[:2]), ndof_u=2 * n,
-            hmesh=SimpleNamespace(material=self.material3d, geometry=self.hmesh.geometry),
-            options=self.options,
-        )
+        loc = self.basis.doflocs[:2]
+        xy = loc.T + u.reshape(-1, 3)[:, :2]
+        k = contact.penalty_stiffness(field.mu, self.material3d == 1,
+                                      self.options.contact_penalty)
+        depth = 0.5 * self.hmesh.geometry.panel_thickness
         energy, dofs, forces, Ks = 0.0, [], [], []
         for sl, ma in self._layers:
-            view._slave, view._master = sl, ma
-            e, d, f, K = FoldSolver._contact(view, u2, field, need_tangent)
-            energy += e
-            if d is not None:
-                dofs.append(3 * (d // 2) + d % 2)
-                forces.append(f)
-                if need_tangent:
-                    Ks.append(K)
+            t = contact.node_to_segment(xy[sl], xy[ma], k, depth,
+                                        self.options.contact_smoothing, need_tangent)
+            if t is None:
+                continue
+            energy += t.energy
+            nodes = np.stack([sl[t.pairs[:, 0]], ma[t.pairs[:, 1]], ma[t.pairs[:, 2]]], axis=1)
+            dofs.append((3 * nodes[:, :, None] + np.arange(2)).reshape(-1, 6))
+            forces.append(t.force)
+            if need_tangent:
+                Ks.append(t.tangent)
         if not dofs:
             return energy, None, None, None
         return (energy, np.concatenate(dofs), np.concatenate(forces),
@@ -254,9 +248,7 @@ class Solid3DSolver(FoldSolver):
         if cdofs is not None:
             rows = np.repeat(cdofs, 6, axis=1).ravel()
             cols = np.tile(cdofs, (1, 6)).ravel()
-            free = np.ones(self.ndof, dtype=bool)
-            free[self.fixed] = False
-            keep = free[rows] & free[cols]
+            keep = self._is_free[rows] & self._is_free[cols]
             K = K + sp.csc_matrix(
                 (cK.ravel()[keep], (rows[keep], cols[keep])), shape=(self.ndof, self.ndof)
             )
@@ -361,10 +353,7 @@ def solve_fold_3d(
     hmesh = build_mesh(geom, fspec.mesh)
     solver = Solid3DSolver(hmesh, opts, half_width, n_z, quadratic, z_ratio)
     # quadrature-point materials from the 3D element map (same rule as the 2D model)
-    view = SimpleNamespace(
-        hmesh=SimpleNamespace(material=solver.material3d), nq=solver.nq, qp=solver.qp
-    )
-    fld = material_field(view, mats)
+    fld = material_arrays(solver.material3d, solver.nq, mats)
     u, stats = solver.solve(fld)
     loc = solver.basis.doflocs
     n = loc.shape[1]
