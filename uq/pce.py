@@ -1,9 +1,9 @@
-"""Regression polynomial chaos expansions (PCE) with order selection by leave-one-out error.
+"""Regression polynomial chaos expansions (PCE): sparse (OMP) by default, or full least squares.
 
 Germ
 ----
-The expansion is built in a standard *germ* per input (chaospy orthonormal polynomials,
-``chaospy.generate_expansion(..., normed=True)``):
+The expansion is built in a standard *germ* per input (orthonormal polynomials,
+:mod:`uq.pce_basis`):
 
 * normal, log-normal, truncated normal and fitted (normal or KDE) inputs: a standard normal
   germ (probabilists' Hermite polynomials);
@@ -12,132 +12,82 @@ The expansion is built in a standard *germ* per input (chaospy orthonormal polyn
 Physical samples are ``x = F^-1(G(z))`` (:meth:`uq.problem.Problem.from_germ`), which is exactly
 affine for normal and uniform inputs (so a polynomial model in those inputs is reproduced
 exactly by an expansion of sufficient order) and ``exp`` of an affine map for log-normal
-inputs. For truncated normal and KDE inputs the map is a smooth monotone transform; this is
-chosen over chaospy's own (numerically constructed) orthogonal polynomials for those
-distributions because it is robust and keeps one code path. Sobol' indices are invariant
-under such per-input monotone transforms, so indices computed in the germ are those of the
-model in its physical inputs.
+inputs. For truncated normal and KDE inputs the map is a smooth monotone transform. Sobol'
+indices are invariant under such per-input monotone transforms, so indices computed in the
+germ are those of the model in its physical inputs. The inputs must be independent.
 
-Fitting
--------
-Ordinary least squares for each total order ``p = 1..max_order`` (optionally hyperbolic
-truncation ``cross_truncation < 1``) with at least as many samples as terms. The closed-form
-leave-one-out residuals ``e_i = (y_i - yhat_i) / (1 - h_ii)`` (``h`` the diagonal of the hat
-matrix, from a QR factorisation) give the relative LOO error ``mean(e**2) / var(y)``; the
+Fitting (``method="sparse"``, default)
+--------------------------------------
+For every candidate basis, a hyperbolic (q-norm) truncation ``(sum alpha_i**q)**(1/q) <= p``
+with ``q`` in ``cross_truncation`` (default 0.5, 0.75, 1) and every order ``p = 1..max_order``
+whose basis has at most ``max_candidates`` terms (the whole affordable range: no early
+stop), orthogonal matching pursuit selects terms one at a time (:func:`uq.sparse.omp_path`,
+at most ``n / 2`` of them, see ``max_fraction``), each active set is refitted by least
+squares and scored by its *corrected* leave-one-out error (Blatman & Sudret 2011); the
+(q, p, active set) with the smallest corrected LOO error is the expansion, its corrected
+LOO error is ``loo``.
+
+Fitting (``method="ols"``)
+--------------------------
+Ordinary least squares on the full basis of each order ``p = 1..max_order`` with
+``n >= oversampling * P`` (every affordable order is tried); closed-form LOO residuals
+``e_i = (y_i - yhat_i) / (1 - h_ii)``, relative LOO error ``mean(e**2) / var(y)``; the
 lowest order whose LOO error is within round-off (1e-12) of the minimum is chosen.
-``Q2 = 1 - LOO``. Sobol' indices follow from the coefficients of the orthonormal basis;
-their CIs come from a bootstrap (resample the training set with replacement, refit at the
-chosen order).
 
-Failed evaluations are dropped from the training set (counted in ``n_failed``).
+Confidence intervals
+--------------------
+Two parts. (1) A Bayesian bootstrap (Rubin 1981) of the coefficients of the selected terms:
+every refit weights *all* training points by ``n * Dirichlet(1, ..., 1)`` weights, so no
+refit loses points and becomes rank deficient (the multiplicity bootstrap, with ~63 %
+distinct points, made 115 of 200 refits of a cubic at n = 30 rank deficient). Refits that are
+rank deficient anyway are counted (``n_rank_deficient``), dropped and logged. This part is
+conditional on the selected terms. (2) The truncation error it cannot see, from
+``err = max(loo, cv_error)``, where ``cv_error`` is a 10-fold cross-validation of the
+*whole selection* (OMP path and its length redone on every fold): the LOO error of a greedily
+selected model is optimistic (Sobol' G, n = 100: corrected LOO 6e-4, validation error
+0.04-0.14), the cross-validated one is honest but pessimistic near the sample size where a
+sparse expansion is just recovered (Ishigami, n = 50). An expansion that misses a fraction
+``err`` of the variance moves an index ``S`` by at most about ``2 sqrt(err S) + err``
+(Cauchy-Schwarz on the partial variances); we use
+``hw_trunc = z sqrt(err S (1 - S)) + err`` and ``hw = sqrt(hw_boot**2 + hw_trunc**2)``.
+The CIs are therefore conservative where the error estimate is.
+
+A relative LOO error above ``LOO_WARN`` (0.1) triggers a ``UserWarning`` and sets
+``loo_warning``: the surrogate then misses more than a tenth of the output variance and its
+indices should not be trusted. Failed evaluations are dropped from the training set (counted
+in ``n_failed``).
 """
 
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable, Mapping
+import math
+import warnings
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-import chaospy
 import numpy as np
 import pandas as pd
-import scipy.linalg
 
 from .evaluate import Evaluation, evaluate
+from .pce_basis import design_matrix, germ_distribution, germ_kinds, germ_tables
+from .pce_basis import sobol_from_coefficients as _indices
+from .pce_fit import bootstrap, cv_error, halfwidth, select_ols, select_sparse
 from .problem import Problem
 from .sampling import Design, make_design
 from .store import RunStore
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["PCEResult", "pce", "fit_pce", "germ_distribution"]
+__all__ = ["PCEResult", "pce", "fit_pce", "germ_distribution", "LOO_WARN", "METHODS"]
 
-_LOO_TIE = 1e-12
-
-
-def germ_distribution(problem: Problem) -> chaospy.Distribution:
-    """Joint chaospy distribution of the germ: ``Normal(0, 1)`` or ``Uniform(-1, 1)`` per input."""
-    return chaospy.J(
-        *[
-            chaospy.Normal(0.0, 1.0) if inp.dist.germ == "normal" else chaospy.Uniform(-1.0, 1.0)
-            for inp in problem.inputs
-        ]
-    )
-
-
-def _univariate(problem: Problem, max_degree: int) -> tuple[Any, ...]:
-    """Orthonormal univariate polynomials (chaospy) of degree 0..max_degree, one per input."""
-    cache: dict[str, Any] = {}
-    polys = []
-    for inp in problem.inputs:
-        if inp.dist.germ not in cache:
-            dist = chaospy.Normal(0.0, 1.0) if inp.dist.germ == "normal" else chaospy.Uniform(-1, 1)
-            cache[inp.dist.germ] = chaospy.generate_expansion(max_degree, dist, normed=True)
-        polys.append(cache[inp.dist.germ])
-    return tuple(polys)
-
-
-def _multi_indices(d: int, order: int, cross_truncation: float) -> np.ndarray:
-    """Multi-indices of total (or hyperbolic) order <= ``order``, shape (P, d), graded."""
-    idx = chaospy.glexindex(
-        start=0, stop=order + 1, dimensions=d, graded=True, cross_truncation=cross_truncation
-    )
-    return np.asarray(idx, dtype=int).reshape(-1, d)
-
-
-def _basis(polys: tuple[Any, ...], idx: np.ndarray, z: np.ndarray) -> np.ndarray:
-    """Design matrix of the product basis, shape (n, P)."""
-    n = z.shape[0]
-    psi = np.ones((idx.shape[0], n))
-    for i, poly in enumerate(polys):
-        degrees = idx[:, i]
-        table = np.asarray(poly(z[:, i]), dtype=float).reshape(len(poly), n)
-        psi *= table[degrees]
-    return psi.T
-
-
-def _weighted_lstsq(psi: np.ndarray, y: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """Weighted least squares via the normal equations (Cholesky), lstsq if singular.
-
-    The basis is orthonormal and ``n >= oversampling * P``, so the Gram matrix is well
-    conditioned and the normal equations are accurate and much cheaper than an SVD.
-    """
-    pw = psi * w[:, None]
-    try:
-        return scipy.linalg.solve(pw.T @ psi, pw.T @ y, assume_a="pos")
-    except (np.linalg.LinAlgError, scipy.linalg.LinAlgError):
-        sw = np.sqrt(w)
-        return np.linalg.lstsq(psi * sw[:, None], y * sw, rcond=None)[0]
-
-
-def _indices(coef: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    c2 = coef**2
-    nonconst = idx.sum(axis=1) > 0
-    var = float(c2[nonconst].sum())
-    d = idx.shape[1]
-    if var <= 0:
-        return np.zeros(d), np.zeros(d), 0.0
-    active = idx > 0
-    only = active & (active.sum(axis=1) == 1)[:, None]
-    s1 = np.array([c2[only[:, i]].sum() for i in range(d)]) / var
-    st = np.array([c2[active[:, i]].sum() for i in range(d)]) / var
-    return s1, st, var
-
-
-def _fit_ols(psi: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """Least squares coefficients and LOO residuals, or None if rank deficient."""
-    q, r = np.linalg.qr(psi)
-    diag = np.abs(np.diag(r))
-    if diag.size == 0 or diag.min() <= 1e-10 * diag.max():
-        return None
-    coef = np.linalg.solve(r, q.T @ y)
-    h = np.sum(q**2, axis=1)
-    resid = y - psi @ coef
-    with np.errstate(divide="ignore", invalid="ignore"):
-        e = np.where(h < 1 - 1e-10, resid / (1 - h), np.inf)
-    e = np.where(np.abs(resid) <= 1e-14 * max(1.0, np.abs(y).max()), 0.0, e)
-    return coef, e
+LOO_WARN = 0.1
+"""Relative LOO error above which a fit is flagged (``loo_warning``) and a warning raised."""
+METHODS = ("sparse", "ols")
+SPARSE_TRUNCATIONS = (0.5, 0.75, 1.0)
+"""q-norms searched by the sparse fit when ``cross_truncation`` is None."""
+_MAX_ORDER = 20
 
 
 @dataclass(frozen=True)
@@ -148,27 +98,38 @@ class PCEResult:
     ----------
     problem : Problem
     order : int
-        Selected total order.
+        Order ``p`` of the selected candidate basis.
     cross_truncation : float
+        Its q-norm.
     multi_indices : ndarray of int, shape (P, d)
-        Degree of each input in each basis term.
+        Degree of each input in each (selected) basis term.
     coefficients : ndarray, shape (P,)
         Coefficients of the orthonormal basis.
     loo : float
-        Relative leave-one-out error ``mean(e_loo**2) / var(y)``.
+        Relative leave-one-out error: corrected (``method="sparse"``) or plain
+        ``mean(e_loo**2) / var(y)`` (``"ols"``).
     loo_rmse : float
         Root mean square LOO residual, in output units.
     mean, variance : float
         Output mean and variance from the coefficients.
     S1, ST : ndarray, shape (d,)
     S1_ci, ST_ci : ndarray, shape (d,)
-        Bootstrap CI half-widths (``(q_hi - q_lo) / 2`` of the percentile interval).
+        CI half-widths: Bayesian-bootstrap percentile half-width widened by the truncation
+        error (see the module docstring).
     n_evals, n_failed : int
         Training evaluations and how many failed (dropped).
     order_loo : dict
-        LOO error of every order tried.
+        Smallest LOO error of every order tried.
     conf_level : float
     n_bootstrap : int
+    method : {"sparse", "ols"}
+    loo_warning : bool
+        True when ``loo > LOO_WARN``: the surrogate's indices are unreliable.
+    n_rank_deficient : int
+        Bootstrap refits that were rank deficient (dropped from the CIs).
+    cv_error : float
+        Relative 10-fold cross-validation error of the whole selection (NaN without
+        bootstrap); ``max(loo, cv_error)`` widens the CIs.
     """
 
     problem: Problem
@@ -190,6 +151,15 @@ class PCEResult:
     conf_level: float = 0.95
     n_bootstrap: int = 0
     polys: tuple[Any, ...] = field(default=(), repr=False, compare=False)
+    method: str = "sparse"
+    loo_warning: bool = False
+    n_rank_deficient: int = 0
+    cv_error: float = math.nan
+
+    @property
+    def n_terms(self) -> int:
+        """Number of terms of the expansion."""
+        return int(self.multi_indices.shape[0])
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -238,8 +208,7 @@ class PCEResult:
         """
         x = self._as_array(samples)
         z = self.problem.to_germ(x)
-        polys = self.polys or _univariate(self.problem, int(self.multi_indices.max(initial=0)))
-        return _basis(polys, self.multi_indices, z) @ self.coefficients
+        return design_matrix(germ_kinds(self.problem), self.multi_indices, z) @ self.coefficients
 
     def __call__(self, **params: Any) -> float:
         """The surrogate as a model ``f(**params) -> float`` (usable with :func:`evaluate`)."""
@@ -274,61 +243,59 @@ class PCEResult:
             "order_loo": {str(k): v for k, v in self.order_loo.items()},
             "conf_level": self.conf_level,
             "n_bootstrap": self.n_bootstrap,
+            "method": self.method,
+            "loo_warning": self.loo_warning,
+            "n_rank_deficient": self.n_rank_deficient,
+            "cv_error": self.cv_error,
         }
 
 
-def fit_pce(
-    problem: Problem,
-    inputs: np.ndarray | Evaluation,
-    outputs: np.ndarray | None = None,
-    *,
-    germ: np.ndarray | None = None,
-    output: int | None = None,
-    max_order: int = 8,
-    cross_truncation: float = 1.0,
-    oversampling: float = 1.5,
-    n_bootstrap: int = 200,
-    conf_level: float = 0.95,
-    seed: int | np.random.Generator | None = None,
-) -> PCEResult:
-    """Fit a PCE to precomputed evaluations (analysis only: never calls the model).
-
-    Parameters
-    ----------
-    problem : Problem
-    inputs : ndarray of shape (n, d) or Evaluation
-        Physical training inputs (or an Evaluation carrying inputs and outputs).
-    outputs : ndarray of shape (n,) or (n, k), optional
-        Training outputs (NaN = failed), required when ``inputs`` is an array.
-    germ : ndarray of shape (n, d), optional
-        Germ values of the inputs if known exactly (e.g. ``problem.germ_ppf(design.unit)``);
-        default ``problem.to_germ(inputs)``.
-    output : int, optional
-        Column for a multi-output model.
-    max_order : int
-        Highest total order tried (>= 1).
-    cross_truncation : float
-        Hyperbolic truncation q-norm in (0, 1]; 1 is total-order truncation.
-    oversampling : float
-        Orders are tried only while ``n >= oversampling * P`` (P basis terms, ``>= 1``).
-        The default 1.5 keeps the bootstrap refits (which see ~63 % distinct points)
-        well posed.
-    n_bootstrap : int
-        Bootstrap refits for the CIs of S1/ST (0 for none: CIs are NaN).
-    conf_level : float
-    seed : int, Generator or None
-        Seed of the bootstrap.
-    """
+def _check_fit_args(
+    method: str, max_order: int | None, cross_truncation: float | Sequence[float] | None,
+    oversampling: float, n_bootstrap: int, conf_level: float, max_candidates: int,
+    max_fraction: float,
+) -> tuple[int, tuple[float, ...]]:
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    if max_order is None:
+        max_order = _MAX_ORDER
     if isinstance(max_order, bool) or not isinstance(max_order, int) or max_order < 1:
         raise ValueError(f"max_order must be an integer >= 1, got {max_order!r}")
-    if not 0 < cross_truncation <= 1:
+    if cross_truncation is None:
+        qs = SPARSE_TRUNCATIONS if method == "sparse" else (1.0,)
+    elif isinstance(cross_truncation, (int, float)):
+        qs = (float(cross_truncation),)
+    else:
+        qs = tuple(float(q) for q in cross_truncation)
+    if not qs or not all(0 < q <= 1 for q in qs):
         raise ValueError(f"cross_truncation must be in (0, 1], got {cross_truncation!r}")
+    if method == "ols" and len(qs) != 1:
+        raise ValueError("cross_truncation: method='ols' takes a single q-norm")
     if not 0 < conf_level < 1:
         raise ValueError(f"conf_level must be in (0, 1), got {conf_level!r}")
     if not oversampling >= 1:
         raise ValueError(f"oversampling must be >= 1, got {oversampling!r}")
     if isinstance(n_bootstrap, bool) or not isinstance(n_bootstrap, int) or n_bootstrap < 0:
         raise ValueError(f"n_bootstrap must be an integer >= 0, got {n_bootstrap!r}")
+    if isinstance(max_candidates, bool) or not isinstance(max_candidates, int) or (
+        max_candidates < 2
+    ):
+        raise ValueError(f"max_candidates must be an integer >= 2, got {max_candidates!r}")
+    if not 0 < max_fraction < 1:
+        raise ValueError(f"max_fraction must be in (0, 1), got {max_fraction!r}")
+    return max_order, qs
+
+
+def _training_set(
+    problem: Problem, inputs: np.ndarray | Evaluation, outputs: np.ndarray | None,
+    germ: np.ndarray | None, output: int | None,
+) -> tuple[np.ndarray, np.ndarray, int, int]:
+    """Germ values and outputs of the successful evaluations, the total and failed counts."""
+    if getattr(problem, "dependent", False):
+        raise ValueError(
+            "fit_pce: the problem has dependent inputs; fit on problem.independent() (the "
+            "surrogate is then valid on the dependent law too) and use uq.shapley_effects"
+        )
     failed = None
     if isinstance(inputs, Evaluation):
         ev = inputs
@@ -355,90 +322,111 @@ def fit_pce(
     n_failed = int((~ok).sum())
     if n_failed:
         logger.warning("fit_pce: dropping %d failed evaluations of %d", n_failed, y.size)
-    z, y_ok = z[ok], y[ok]
-    n = y_ok.size
-    var_y = float(np.var(y_ok)) if n else 0.0
+    return z[ok], y[ok], int(y.size), n_failed
 
-    polys = _univariate(problem, max_order)
-    best: tuple[int, float] | None = None
-    order_loo: dict[int, float] = {}
-    fits: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
-    worse = 0
-    for order in range(1, max_order + 1):
-        idx = _multi_indices(problem.dimension, order, cross_truncation)
-        if oversampling * idx.shape[0] > n:
-            logger.info(
-                "fit_pce: order %d has %d terms, needs %g x as many samples (have %d); stop",
-                order, idx.shape[0], oversampling, n,
-            )
-            break
-        psi = _basis(polys, idx, z)
-        fit = _fit_ols(psi, y_ok)
-        if fit is None:
-            logger.info("fit_pce: order %d is rank deficient; stop", order)
-            break
-        coef, e = fit
-        mse = float(np.mean(e**2))
-        loo = mse / var_y if var_y > 0 else 0.0
-        order_loo[order] = loo
-        fits[order] = (idx, psi, coef, e)
-        if best is None or loo < best[1]:
-            best = (order, loo)
-            worse = 0
-        else:
-            worse += 1
-            if worse >= 2:
-                break
-    if best is None:
+
+def fit_pce(
+    problem: Problem,
+    inputs: np.ndarray | Evaluation,
+    outputs: np.ndarray | None = None,
+    *,
+    method: str = "sparse",
+    germ: np.ndarray | None = None,
+    output: int | None = None,
+    max_order: int | None = None,
+    cross_truncation: float | Sequence[float] | None = None,
+    oversampling: float = 1.5,
+    max_candidates: int = 2000,
+    max_fraction: float = 0.5,
+    n_bootstrap: int = 200,
+    conf_level: float = 0.95,
+    seed: int | np.random.Generator | None = None,
+) -> PCEResult:
+    """Fit a PCE to precomputed evaluations (analysis only: never calls the model).
+
+    Parameters
+    ----------
+    problem : Problem
+        Independent inputs.
+    inputs : ndarray of shape (n, d) or Evaluation
+        Physical training inputs (or an Evaluation carrying inputs and outputs).
+    outputs : ndarray of shape (n,) or (n, k), optional
+        Training outputs (NaN = failed), required when ``inputs`` is an array.
+    method : {"sparse", "ols"}
+        Orthogonal matching pursuit with corrected LOO over q-norm bases (default), or
+        ordinary least squares on full bases (see the module docstring).
+    germ : ndarray of shape (n, d), optional
+        Germ values of the inputs if known exactly (e.g. ``problem.germ_ppf(design.unit)``);
+        default ``problem.to_germ(inputs)``.
+    output : int, optional
+        Column for a multi-output model.
+    max_order : int, optional
+        Highest order tried (default 20; the sparse search also stops at ``max_candidates``
+        terms, the OLS one at ``n / oversampling`` terms).
+    cross_truncation : float or sequence of float, optional
+        q-norm(s) in (0, 1]; default (0.5, 0.75, 1) for "sparse", 1 for "ols".
+    oversampling : float
+        ``"ols"`` only: orders are tried while ``n >= oversampling * P``.
+    max_candidates : int
+        ``"sparse"`` only: largest candidate basis.
+    max_fraction : float
+        ``"sparse"`` only: at most ``max_fraction * n`` active terms. Greedy selection on
+        all points biases the LOO error of nearly interpolating models (measured on
+        Ishigami at n = 50: LOO 1e-8 for a validation error of 1); half the points keeps
+        the corrected LOO error honest.
+    n_bootstrap : int
+        Bayesian-bootstrap refits for the CIs of S1/ST (0 for none: CIs are NaN).
+    conf_level : float
+    seed : int, Generator or None
+        Seed of the bootstrap.
+    """
+    max_order, qs = _check_fit_args(method, max_order, cross_truncation, oversampling,
+                                    n_bootstrap, conf_level, max_candidates, max_fraction)
+    z, y, n_total, n_failed = _training_set(problem, inputs, outputs, germ, output)
+    n = y.size
+    tables = germ_tables(germ_kinds(problem), z, max_order)
+    if method == "ols":
+        fit = select_ols(tables, y, max_order, qs[0], oversampling)
+    else:
+        fit = select_sparse(tables, y, max_order, qs, max_candidates, max_fraction) if n >= 3 \
+            else None
+    if fit is None:
         raise ValueError(
             f"not enough successful evaluations ({n}) for a PCE of order 1 in "
             f"{problem.dimension} inputs"
         )
-    min_loo = best[1]
-    order = min(o for o, v in order_loo.items() if v <= min_loo + _LOO_TIE)
-    idx, psi, coef, e = fits[order]
-    loo = order_loo[order]
-    s1, st, var = _indices(coef, idx)
-    const = np.flatnonzero(idx.sum(axis=1) == 0)
-    mean = float(coef[const].sum())
-
-    rng = np.random.default_rng(seed)
+    s1, st, var = _indices(fit.coef, fit.idx)
+    const = np.flatnonzero(fit.idx.sum(axis=1) == 0)
+    mean = float(fit.coef[const].sum())
     s1_ci = np.full(problem.dimension, np.nan)
     st_ci = np.full(problem.dimension, np.nan)
+    n_bad = 0
+    cv = math.nan
     if n_bootstrap:
-        boots1, bootst = [], []
-        for _ in range(n_bootstrap):
-            # a bootstrap resample is a weighted least-squares fit (weights = multiplicities)
-            w = np.bincount(rng.integers(0, n, n), minlength=n).astype(float)
-            cb = _weighted_lstsq(psi, y_ok, w)
-            b1, bt, _ = _indices(cb, idx)
-            boots1.append(b1)
-            bootst.append(bt)
-        alpha = 1 - conf_level
-        lo, hi = 100 * alpha / 2, 100 * (1 - alpha / 2)
-        s1_ci = 0.5 * np.diff(np.percentile(boots1, [lo, hi], axis=0), axis=0)[0]
-        st_ci = 0.5 * np.diff(np.percentile(bootst, [lo, hi], axis=0), axis=0)[0]
-    logger.info("fit_pce: order %d, %d terms, LOO %.3g", order, idx.shape[0], loo)
+        rng = np.random.default_rng(seed)
+        b1, bt, n_bad = bootstrap(fit, tables, y, n_bootstrap, rng)
+        if n_bad:
+            logger.warning("fit_pce: %d of %d bootstrap refits were rank deficient (dropped)",
+                           n_bad, n_bootstrap)
+        cv = cv_error(fit, tables, y, method, max_fraction, rng)
+        if len(b1) >= 2:
+            s1_ci = halfwidth(b1, s1, max(cv, fit.loo), conf_level)
+            st_ci = halfwidth(bt, st, max(cv, fit.loo), conf_level)
+    flag = bool(fit.loo > LOO_WARN)
+    if flag:
+        msg = (f"fit_pce: relative LOO error {fit.loo:.3g} > {LOO_WARN}: the PCE misses more "
+               f"than {LOO_WARN:.0%} of the output variance; its indices are unreliable "
+               f"(n = {n}, order {fit.order})")
+        logger.warning(msg)
+        warnings.warn(msg, UserWarning, stacklevel=2)
+    logger.info("fit_pce: %s, order %d, q %.2g, %d terms, LOO %.3g", method, fit.order, fit.q,
+                fit.idx.shape[0], fit.loo)
     return PCEResult(
-        problem=problem,
-        order=order,
-        cross_truncation=float(cross_truncation),
-        multi_indices=idx,
-        coefficients=coef,
-        loo=float(loo),
-        loo_rmse=float(np.sqrt(np.mean(e**2))),
-        mean=mean,
-        variance=var,
-        S1=s1,
-        ST=st,
-        S1_ci=s1_ci,
-        ST_ci=st_ci,
-        n_evals=int(y.size),
-        n_failed=n_failed,
-        order_loo=order_loo,
-        conf_level=float(conf_level),
-        n_bootstrap=n_bootstrap,
-        polys=polys,
+        problem=problem, order=fit.order, cross_truncation=fit.q, multi_indices=fit.idx,
+        coefficients=fit.coef, loo=float(fit.loo), loo_rmse=fit.rmse, mean=mean, variance=var,
+        S1=s1, ST=st, S1_ci=s1_ci, ST_ci=st_ci, n_evals=n_total, n_failed=n_failed,
+        order_loo=fit.order_loo, conf_level=float(conf_level), n_bootstrap=n_bootstrap,
+        method=method, loo_warning=flag, n_rank_deficient=n_bad, cv_error=cv,
     )
 
 
@@ -446,16 +434,17 @@ def pce(
     f: Callable[..., Any],
     problem: Problem,
     n_evals: int = 200,
-    max_order: int = 8,
+    max_order: int | None = None,
     seed: int | np.random.Generator | None = None,
     *,
+    method: str = "sparse",
     design: str = "sobol",
     store: RunStore | None = None,
     executor: Any = None,
     progress: bool = True,
     model_id: str | None = None,
     output: int | None = None,
-    cross_truncation: float = 1.0,
+    cross_truncation: float | Sequence[float] | None = None,
     oversampling: float = 1.5,
     n_bootstrap: int = 200,
     conf_level: float = 0.95,
@@ -470,10 +459,12 @@ def pce(
     problem : Problem
     n_evals : int
         Training-set size.
-    max_order : int
-        Highest total order tried; the order is chosen by LOO error.
+    max_order : int, optional
+        Highest order tried; the basis is chosen by (corrected) LOO error.
     seed : int, Generator or None
         One generator is made from it and used for the design and then the bootstrap.
+    method : {"sparse", "ols"}
+        See :func:`fit_pce`.
     design : str
         Training design: "sobol" (default), "lhs", "random" or "chaospy:<rule>".
     store, executor, progress, model_id, chunksize
@@ -483,24 +474,9 @@ def pce(
     """
     rng = np.random.default_rng(seed)
     samples = make_design(problem, n_evals, design=design, seed=rng)
-    ev = evaluate(
-        f,
-        samples,
-        executor=executor,
-        store=store,
-        progress=progress,
-        model_id=model_id,
-        chunksize=chunksize,
-    )
-    return fit_pce(
-        problem,
-        ev,
-        germ=problem.germ_ppf(samples.unit),
-        output=output,
-        max_order=max_order,
-        cross_truncation=cross_truncation,
-        oversampling=oversampling,
-        n_bootstrap=n_bootstrap,
-        conf_level=conf_level,
-        seed=rng,
-    )
+    ev = evaluate(f, samples, executor=executor, store=store, progress=progress,
+                  model_id=model_id, chunksize=chunksize)
+    return fit_pce(problem, ev, method=method, germ=problem.germ_ppf(samples.unit),
+                   output=output, max_order=max_order, cross_truncation=cross_truncation,
+                   oversampling=oversampling, n_bootstrap=n_bootstrap, conf_level=conf_level,
+                   seed=rng)
