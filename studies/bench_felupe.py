@@ -28,7 +28,6 @@ optional benchmark dependency (``pip install foldq[bench]``).
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 import platform
@@ -46,6 +45,7 @@ from foldq.model.fold import material_field, panel_rotation
 from foldq.model.solver import FoldSolver
 from scipy.spatial import cKDTree
 
+from . import io
 from .felupe_peer import FelupeSolve, SwollenNeoHooke, solve_felupe
 
 __all__ = [
@@ -241,16 +241,6 @@ def _nodes_distance(a: np.ndarray, b: np.ndarray) -> float:
     return float(max(cKDTree(b).query(a)[0].max(), cKDTree(a).query(b)[0].max()))
 
 
-def _json_safe(obj):
-    if isinstance(obj, Mapping):
-        return {k: _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_json_safe(v) for v in obj]
-    if isinstance(obj, np.generic):
-        return obj.item()
-    return obj
-
-
 _TIMING_NOTE = (
     "wall time per solve from rest to full swelling, median of `repeats`; foldq: FoldSolver "
     "construction (basis, sparse pattern) + material_field + solve; felupe: 9-node mesh "
@@ -354,7 +344,7 @@ def run(config: BenchConfig | None = None) -> BenchResult:
 def write(result: BenchResult, path: Path = RESULTS_PATH) -> Path:
     """Write ``result.to_dict()`` as JSON to ``path``."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(_json_safe(result.to_dict()), indent=2) + "\n")
+    io.write_json(path, result.to_dict())
     return path
 
 

@@ -7,13 +7,13 @@ relative difference for three (m, n) pairs, including the paper's n ~ 0.01.
 
 from __future__ import annotations
 
-import json
 import logging
 from pathlib import Path
 
 import numpy as np
 from foldq.model import FoldResult, model_version, solve_fold, timoshenko_curvature
 
+from . import io
 from .provenance import provenance
 
 RESULTS = Path(__file__).resolve().parent.parent / "results"
@@ -46,10 +46,9 @@ def run(out: Path | None = RESULTS / "timoshenko_limit.json") -> list[dict]:
                      "curvature_fe": k_fe, "curvature_timoshenko": kappa,
                      "relative_difference": k_fe / kappa - 1.0})
     if out is not None:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(json.dumps({"rows": rows, "swelling_strain": EPS,
-                                   "model_version": model_version(),
-                                   "provenance": provenance({"cases": CASES})}, indent=2))
+        io.write_json(out, {"rows": rows, "swelling_strain": EPS,
+                            "model_version": model_version(),
+                            "provenance": provenance({"cases": CASES})})
     return rows
 
 

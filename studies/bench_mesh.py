@@ -8,7 +8,6 @@ default mesh from the twice-refined one, and the observed convergence rate fitte
 
 from __future__ import annotations
 
-import json
 import logging
 import time
 from dataclasses import dataclass
@@ -17,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from foldq.model import FoldModel, defaults, model_version
 
-from . import data
+from . import data, io
 from .provenance import provenance
 
 log = logging.getLogger(__name__)
@@ -71,7 +70,7 @@ def run(config: MeshBenchConfig | None = None) -> dict:
            "provenance": provenance({"levels": list(cfg.levels), "params": defaults()})}
     if cfg.out is not None:
         cfg.out.parent.mkdir(parents=True, exist_ok=True)
-        cfg.out.write_text(json.dumps(out, indent=2, default=str))
+        io.write_json(cfg.out, out)
     return out
 
 

@@ -25,6 +25,7 @@ from foldq.model.mesh import build_mesh
 from foldq.model.solver import FoldSolver
 from foldq.model.spec import FoldSpec
 
+from . import io
 from .provenance import provenance
 
 log = logging.getLogger(__name__)
@@ -121,7 +122,7 @@ def run(config: BenchConfig | None = None) -> BenchResult:
             ),
             "model_version": model_version(),
         }
-        cfg.out.write_text(json.dumps(payload, indent=2, default=str))
+        io.write_json(cfg.out, payload)
         log.info("wrote %s", cfg.out)
     return result
 

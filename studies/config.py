@@ -292,6 +292,9 @@ def load(path: str | os.PathLike[str], overrides: Mapping[str, Any] | None = Non
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p.name}: malformed TOML: {exc}") from exc
+    except RecursionError:
+        raise ConfigError(f"{p.name}: malformed TOML: arrays or tables nested too deeply "
+                          "to read") from None
     data = _apply_overrides(data, overrides or {})
     return from_dict(data, base=p.parent, source=p.name, labels=labels)
 

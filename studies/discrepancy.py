@@ -36,7 +36,7 @@ import json
 import logging
 import math
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
@@ -49,6 +49,8 @@ from foldq.model.mechanisms import MECHANISMS, mechanism_params
 from foldq.uq import discrepancy as disc
 from scipy.interpolate import CubicSpline
 
+from . import io
+from .io import jsonable
 from .provenance import model_store_id, provenance
 
 log = logging.getLogger(__name__)
@@ -470,30 +472,15 @@ class DiscrepancyResult:
         d["mechanisms"] = {k: g.to_dict(ids) for k, g in self.grids.items()}
         d["dropped"] = self.dropped
         d["grid_failures"] = self.grid_failures
-        d["surrogate_check"] = _jsonable(self.surrogate_check)
-        d["fe_solves"] = _jsonable(self.fe_solves)
-        d["seconds"] = _jsonable(self.seconds)
+        d["surrogate_check"] = jsonable(self.surrogate_check)
+        d["fe_solves"] = jsonable(self.fe_solves)
+        d["seconds"] = jsonable(self.seconds)
         d["config"] = self.config.to_dict()
         return d
 
     def to_frame(self) -> pd.DataFrame:
         """Candidate ranking, one row per candidate (see ``DiagnosisResult.to_frame``)."""
         return self.diagnosis.to_frame()
-
-
-def _jsonable(o: Any) -> Any:
-    """Nested plain-Python copy with NaN/inf as None."""
-    if isinstance(o, Mapping):
-        return {str(k): _jsonable(v) for k, v in o.items()}
-    if isinstance(o, list | tuple | np.ndarray):
-        return [_jsonable(v) for v in o]
-    if isinstance(o, bool | np.bool_):
-        return bool(o)
-    if isinstance(o, int | np.integer):
-        return int(o)
-    if isinstance(o, float | np.floating):
-        return float(o) if math.isfinite(o) else None
-    return o
 
 
 def _samples(df: pd.DataFrame, fixed: dict) -> list[dict]:
@@ -658,26 +645,27 @@ def write(res: DiscrepancyResult, out: str | PathLike[str]) -> None:
     diag = res.diagnosis
     d = res.to_dict()
     d["provenance"] = provenance(res.config.to_dict(), seed=res.config.seed)
-    (out / "summary.json").write_text(json.dumps(d, indent=2, allow_nan=False) + "\n")
-    (out / "summary.txt").write_text(summary_text(res) + "\n")
-    diag.to_frame().to_csv(out / "candidates.csv")
-    res.data.assign(predicted_deg=diag.baseline_pred,
-                    predicted_sd=diag.baseline_pred_sd,
-                    residual_deg=diag.baseline_residuals).to_csv(out / "baseline.csv",
-                                                                 index=False)
-    diag.structure.to_frame().to_csv(out / "structure.csv")
+    # every file atomic, inside out/, CSV cells escaped (studies.io)
+    io.write_json(out / "summary.json", d, root=out)
+    io.write_text(out / "summary.txt", summary_text(res) + "\n", root=out)
+    io.write_csv(diag.to_frame(), out / "candidates.csv", root=out)
+    io.write_csv(res.data.assign(predicted_deg=diag.baseline_pred,
+                                 predicted_sd=diag.baseline_pred_sd,
+                                 residual_deg=diag.baseline_residuals),
+                 out / "baseline.csv", root=out, index=False)
+    io.write_csv(diag.structure.to_frame(), out / "structure.csv", root=out)
     if diag.gain is not None:
-        diag.gain.to_frame().to_csv(out / "gain.csv", index=False)
-    pd.concat([c.loo_frame().assign(candidate=c.name, sample=res.sample_ids)
-               for c in diag.candidates]).to_csv(out / "loo.csv", index=False)
-    pd.concat([g.to_frame(res.sample_ids) for g in res.grids.values()]).to_csv(
-        out / "grids.csv", index=False)
+        io.write_csv(diag.gain.to_frame(), out / "gain.csv", root=out, index=False)
+    io.write_csv(pd.concat([c.loo_frame().assign(candidate=c.name, sample=res.sample_ids)
+                            for c in diag.candidates]), out / "loo.csv", root=out, index=False)
+    io.write_csv(pd.concat([g.to_frame(res.sample_ids) for g in res.grids.values()]),
+                 out / "grids.csv", root=out, index=False)
     if res.config.angle_sd is not None or "angle_sd" in res.data.columns:
-        detectable_effects(res).to_csv(out / "detectable_effects.csv")
+        io.write_csv(detectable_effects(res), out / "detectable_effects.csv", root=out)
     for fname, fn in (("residuals.png", dp.plot_residuals), ("ranking.png", dp.plot_ranking),
                       ("before_after.png", dp.plot_predicted_vs_observed)):
         fig = fn(diag)
-        fig.savefig(out / fname, dpi=100)
+        io.save_figure(fig, out / fname, root=out, dpi=100)
         plt.close(fig)
 
 
@@ -924,13 +912,13 @@ def bench(n: int = 24, mechanism: str = "gel_modulus_scale", value: float = 1.3,
         "n_samples": n, "mechanism": mechanism, "value": value, "noise_sd_deg": noise_sd,
         "grid_points": grid_points, "cpus": os.cpu_count(),
         "load_average_1min": {"start": load0, "end": os.getloadavg()[0]},
-        "seconds": {**_jsonable(res.seconds), "truth_fe": t_truth},
+        "seconds": {**jsonable(res.seconds), "truth_fe": t_truth},
         "cpu_seconds": _cpu_seconds() - cpu0,
         "fe_solves": res.fe_solves,
         "fe_solves_truth": n,
         "spline_vs_fe_at_truth_deg": {"max_abs": float(np.nanmax(np.abs(err))),
                                       "rms": float(np.sqrt(np.nanmean(err**2)))},
-        "surrogate_check": _jsonable(res.surrogate_check),
+        "surrogate_check": jsonable(res.surrogate_check),
         "grid_failures": res.grid_failures,
         "dropped": res.dropped,
         "cause": diag.cause,
@@ -943,7 +931,7 @@ def bench(n: int = 24, mechanism: str = "gel_modulus_scale", value: float = 1.3,
                                        "value": value, "grid_points": grid_points}, seed=seed)
     if out is not None:
         Path(out).parent.mkdir(parents=True, exist_ok=True)
-        Path(out).write_text(json.dumps(_jsonable(report), indent=2) + "\n")
+        io.write_json(out, report)
     return report
 
 

@@ -44,6 +44,7 @@ from foldq.model.materials import ALPHA_TABLE, ALPHA_TABLE_T, SWELLING_READINGS,
 from foldq.model.materials import swelling_strain as reading_strain
 from foldq.model.path import CoolingPath, PathModel
 
+from . import io
 from .calibrate import CalibrationConfig, CalibrationResult, calibrate
 from .data import (
     E_GEL_COLD,
@@ -56,6 +57,7 @@ from .data import (
     THETA_A_READING,
     THETA_A_READINGS,
 )
+from .io import jsonable
 from .paths import default_out
 from .provenance import provenance
 
@@ -783,11 +785,11 @@ def run(config: PaperConfig | None = None) -> PaperResult:
     bar = _bar(effects)
     recal = pd.DataFrame(recal_rows)
     timings["total"] = time.perf_counter() - t_start
-    prov = provenance(config=_jsonable(dataclasses.asdict(config)), seed=config.seed)
+    prov = provenance(config=jsonable(dataclasses.asdict(config)), seed=config.seed)
     prov.update({
         "git_describe": prov["code_version"],
         "model_version": model_version(),
-        "model_defaults": _jsonable(defaults()),
+        "model_defaults": jsonable(defaults()),
         "alpha_table": {"T": list(ALPHA_TABLE_T), "alpha": list(ALPHA_TABLE)},
         "theta_a_reading": {"name": THETA_A_READING, "values": list(THETA_A)},
         "seconds": timings,
@@ -798,18 +800,6 @@ def run(config: PaperConfig | None = None) -> PaperResult:
         calibration_hinge=cal_h, calibration=cal, calibration_other=tuple(others),
         recalibrations=recal, solid3d=sol3, sweeps=sweeps, provenance=prov,
     )
-
-
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, float) and not np.isfinite(x):
-        return None
-    return x
 
 
 # ---------------------------------------------------------------------------------- output
@@ -837,7 +827,7 @@ def plot_thickness(result: PaperResult, path: Path) -> None:
         ax.set_xlabel(f"{kind} (mm)")
         ax.set_ylabel("fold angle (deg)")
     axs[0].legend(fontsize=6)
-    fig.savefig(path, dpi=80)
+    io.save_figure(fig, path, dpi=80)
     plt.close(fig)
 
 
@@ -868,7 +858,7 @@ def plot_deformed(results: dict, path: Path) -> None:
         ax.set_aspect("equal")
         ax.set_title(f"{title}: {res.angle_deg:.1f} deg", fontsize=9)
         fig.colorbar(pc, ax=ax, label="u_y (mm)", shrink=0.8)
-    fig.savefig(path, dpi=80)
+    io.save_figure(fig, path, dpi=80)
     plt.close(fig)
 
 
@@ -879,7 +869,7 @@ def write(result: PaperResult, out_dir: Path | None = None, figures: bool = True
     """
     out = Path(out_dir) if out_dir is not None else default_out("paper")
     out.mkdir(parents=True, exist_ok=True)
-    prov = json.dumps(_jsonable(result.provenance), default=str)
+    prov = io.dumps_json(result.provenance, indent=None)
     tables = {
         "summary": result.summary, "bar": result.bar, "effects": result.effects,
         "failures": result.failures, "table2": result.table2,
@@ -894,12 +884,10 @@ def write(result: PaperResult, out_dir: Path | None = None, figures: bool = True
                   for i, c in enumerate(result.calibration_other)],
             ) if c is not None], ignore_index=True),
     }
-    for name, df in tables.items():
-        with open(out / f"{name}.csv", "w") as fh:
-            fh.write(f"# provenance: {prov}\n")
-            df.to_csv(fh, index=False, float_format="%.6g")
-    with open(out / "summary.json", "w") as fh:
-        json.dump(_jsonable(result.to_dict()), fh, indent=1, default=str)
+    for name, df in tables.items():  # atomic, inside out/, cells escaped (studies.io)
+        text = io.escape_frame(df).to_csv(index=False, float_format="%.6g")
+        io.write_text(out / f"{name}.csv", f"# provenance: {prov}\n{text}", root=out)
+    io.write_json(out / "summary.json", result.to_dict(), root=out, indent=1)
     if figures:
         plot_thickness(result, out / "fold_vs_thickness.png")
         solve_fold = FoldModel(warm=None).solve  # from rest: the branch of the tables
