@@ -3,10 +3,11 @@
 It knows nothing about hinges: every estimator takes a model as any callable
 ``f(**params) -> float`` (or a 1-D array of outputs), and the work is split into
 
-* **problem** (:class:`Problem`, :class:`Input`, distributions),
+* **problem** (:class:`Problem`, :class:`Input`, :mod:`uq.distributions`, copulas),
 * **sample** (designs in :mod:`uq.sampling`),
 * **evaluate** (:func:`evaluate`: executors and the run store, the only place a model is called),
-* **analyse** (:func:`summarize`, :func:`analyze_sobol`, :func:`fit_pce`: never call the model),
+* **analyse** (:func:`summarize`, :func:`analyze_sobol`, :func:`fit_pce`: never call the model;
+  :func:`shapley_effects`, :func:`grouped_sobol` for dependent inputs, on a surrogate),
 
 with one-call drivers :func:`monte_carlo`, :func:`sobol`, :func:`pce` and :func:`band`.
 Reference problems with analytic answers are in :mod:`uq.benchmarks`.
@@ -35,10 +36,12 @@ from .pce import PCEResult, fit_pce, pce
 from .problem import (
     KDE,
     Distribution,
+    GaussianCopula,
     Input,
     LogNormal,
     Normal,
     Problem,
+    ScipyMarginal,
     TruncNormal,
     Uniform,
     fitted,
@@ -56,6 +59,7 @@ from .sampling import (
     saltelli_design,
     sobol_design,
 )
+from .shapley import GroupedSobolResult, ShapleyResult, grouped_sobol, shapley_effects
 from .sobol import SobolResult, analyze_sobol, sobol
 from .store import (
     MemoryStore,
@@ -83,6 +87,12 @@ __all__ = [
     "pce",
     "KDE",
     "Distribution",
+    "GaussianCopula",
+    "ScipyMarginal",
+    "ShapleyResult",
+    "GroupedSobolResult",
+    "shapley_effects",
+    "grouped_sobol",
     "Input",
     "LogNormal",
     "Normal",
