@@ -6,6 +6,7 @@ result (deformed mesh, displacement, solver statistics); :func:`defaults` lists 
 
 from . import params
 from .analytic import timoshenko_curvature, timoshenko_fold_angle
+from .batch import BatchResult, fold_angles, solve_batch
 from .fold import (
     DEFAULT_HINGE_WIDTH,
     FoldModel,
@@ -24,6 +25,7 @@ from .mesh import MeshSpec, build_mesh
 from .solver import FoldSolver, SolverOptions
 
 __all__ = [
+    "BatchResult",
     "DEFAULT_HINGE_WIDTH",
     "FoldModel",
     "FoldResult",
@@ -38,9 +40,11 @@ __all__ = [
     "check_params",
     "defaults",
     "fold_angle",
+    "fold_angles",
     "free_swelling_curve",
     "model_version",
     "params",
+    "solve_batch",
     "solve_fold",
     "swelling_strain",
     "timoshenko_curvature",

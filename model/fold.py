@@ -165,6 +165,16 @@ class FoldResult:
     stats: NewtonStats
 
     @property
+    def state(self) -> np.ndarray:
+        """The solver's state vector (interleaved displacements, then the out-of-plane stretch
+        with generalised plane strain): a warm start for a nearby solve
+        (:meth:`FoldModel.solve_spec` ``u0``)."""
+        u = self.displacement.T.ravel()
+        if self.params.get("generalized_plane_strain"):
+            u = np.concatenate([u, [self.stretch_z]])
+        return u
+
+    @property
     def deformed(self) -> np.ndarray:
         """Deformed node coordinates, shape (2, nnodes)."""
         return self.doflocs + self.displacement
@@ -225,7 +235,11 @@ class FoldModel:
         """Solve the fold for ``params`` (see :func:`defaults`); raises FoldSolveError."""
         return self.solve_spec(parse(params), E_gel_field)
 
-    def solve_spec(self, spec: FoldSpec, E_gel_field=None) -> FoldResult:
+    def topology(self, spec: FoldSpec) -> tuple:
+        """Key of the mesh topology of ``spec``: solutions transfer between equal keys."""
+        return (build_mesh(spec.geometry, spec.mesh).topology_key, spec.options)
+
+    def solve_spec(self, spec: FoldSpec, E_gel_field=None, u0=None) -> FoldResult:
         """Solve the fold for a checked :class:`FoldSpec`.
 
         Parameters
@@ -233,6 +247,9 @@ class FoldModel:
         spec : FoldSpec
         E_gel_field : callable, optional
             See :func:`material_field`.
+        u0 : ndarray, optional
+            Initial guess (the :meth:`FoldResult.state` of a solve on the same topology),
+            overriding the model's ``warm`` policy for this call.
 
         Raises
         ------
@@ -244,8 +261,12 @@ class FoldModel:
             with quiet_numerics():
                 solver, key = self._solver(spec)
                 fld = material_field(solver, spec.materials, E_gel_field)
-                u0 = None
-                if self.warm == "previous":
+                if u0 is not None:
+                    u0 = np.asarray(u0, dtype=float)
+                    if u0.shape != (solver.ndof,):
+                        raise ValueError(f"u0 must have shape ({solver.ndof},) (the state of a "
+                                         f"solve on the same topology), got {u0.shape}")
+                elif self.warm == "previous":
                     u0 = self._start.get(key)
                 elif self.warm == "reference":
                     u0 = self._reference_start(key, solver, spec)

@@ -166,6 +166,12 @@ class SolverOptions:
     contact_smoothing : float
         Penetration (mm) over which the penalty stiffness ramps up from zero (a C2 penalty:
         cubic in the penetration below it, quadratic beyond).
+    warm_max_iter : int, optional
+        Newton iterations allowed for a warm start at full load before the solve restarts
+        from rest (default ``max_iter``). A neighbour's solution moved to another geometry
+        starts with a residual of the order of the swelling force, and the damped phase of
+        Newton can take 10-15 iterations before it turns quadratic; ``model.solve_batch``
+        allows 40.
     """
 
     rtol: float = 1e-8
@@ -179,6 +185,7 @@ class SolverOptions:
     contact: bool = True
     contact_penalty: float = 100.0
     contact_smoothing: float = 0.005
+    warm_max_iter: int | None = None
 
     def __post_init__(self):
         if self.bc not in ("symmetry", "encastre"):
@@ -195,6 +202,9 @@ class SolverOptions:
             self.max_iter < 1
         ):
             raise ValueError(f"max_iter must be an integer >= 1, got {self.max_iter!r}")
+        w = self.warm_max_iter
+        if w is not None and (isinstance(w, bool) or not isinstance(w, int) or w < 1):
+            raise ValueError(f"warm_max_iter must be None or an integer >= 1, got {w!r}")
 
 
 @dataclass(frozen=True)
@@ -453,7 +463,7 @@ class FoldSolver:
         return u
 
     # ----------------------------------------------------------------- Newton
-    def _newton(self, u, field, lam, fref, stats):
+    def _newton(self, u, field, lam, fref, stats, max_iter=None):
         """Newton iterations at fixed load with a backtracking energy line search.
 
         Returns ``(u, iterations, lu)``, with ``u = None`` when it failed (the cause in
@@ -461,6 +471,7 @@ class FoldSolver:
         predictor).
         """
         opts = self.options
+        max_iter = max_iter or opts.max_iter
         lu = None
         try:
             R, K = self.residual_and_tangent(u, field, lam)
@@ -468,7 +479,7 @@ class FoldSolver:
             stats["reason"] = str(err)
             return None, 0, None
         E0 = None
-        for it in range(1, opts.max_iter + 1):
+        for it in range(1, max_iter + 1):
             rn = np.linalg.norm(R)
             if not np.isfinite(rn):
                 stats["reason"] = "non-finite residual"
@@ -507,8 +518,8 @@ class FoldSolver:
             except FloatingPointError as err:
                 stats["reason"] = str(err)
                 return None, it, lu
-        stats["reason"] = f"no convergence in {opts.max_iter} iterations"
-        return None, opts.max_iter, lu
+        stats["reason"] = f"no convergence in {max_iter} iterations"
+        return None, max_iter, lu
 
     def _safe_energy(self, u, field, lam):
         with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
@@ -570,7 +581,8 @@ class FoldSolver:
             warm = u0 is not None
             u = None
             if warm:
-                u, _, _ = self._newton(np.array(u0, dtype=float), field, 1.0, fref, stats)
+                u, _, _ = self._newton(np.array(u0, dtype=float), field, 1.0, fref, stats,
+                                       self.options.warm_max_iter)
                 if u is not None:
                     if callback:
                         callback(1.0, u)

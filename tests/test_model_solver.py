@@ -225,7 +225,8 @@ def test_invalid_mesh_spec(kwargs, name):
     "kwargs, name",
     [({"contact_penalty": 0.0}, "contact_penalty"), ({"contact_smoothing": -1.0},
                                                      "contact_smoothing"),
-     ({"max_iter": 0}, "max_iter"), ({"rtol": float("nan")}, "rtol")],
+     ({"max_iter": 0}, "max_iter"), ({"rtol": float("nan")}, "rtol"),
+     ({"warm_max_iter": 0}, "warm_max_iter"), ({"warm_max_iter": True}, "warm_max_iter")],
 )
 def test_invalid_solver_options(kwargs, name):
     with pytest.raises(ValueError, match=name):
