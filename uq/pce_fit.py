@@ -22,6 +22,8 @@ from .sparse import best_on_path, omp_path
 logger = logging.getLogger(__name__)
 
 _LOO_TIE = 1e-12
+PATIENCE = 30
+"""An OMP path stops after this many steps without a better corrected LOO error."""
 
 
 def fit_ols(psi: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
@@ -90,7 +92,8 @@ def sparse_one(
     """OMP on one candidate basis: (active multi-indices, coefficients, corrected LOO)."""
     n = y.size
     k_max = max(1, min(int(max_fraction * n), n - 2))
-    path = omp_path(from_tables(tables, cand), y, max_terms=k_max, weights=weights)
+    path = omp_path(from_tables(tables, cand), y, max_terms=k_max, weights=weights,
+                    patience=PATIENCE)
     if not path:
         return None
     step = best_on_path(path)
