@@ -50,3 +50,49 @@ def test_linear_reference():
                   progress=False)
     assert ev.outputs.mean() == pytest.approx(LINEAR_MEAN, abs=0.01)
     assert ev.outputs.std() == pytest.approx(LINEAR_SD, rel=0.01)
+
+
+def test_vectorised_forms_equal_the_scalar_models():
+    from foldq.uq.benchmarks import (
+        ISHIGAMI,
+        ishigami,
+        ishigami_array,
+        sobol_g,
+        sobol_g_array,
+        sobol_g_problem,
+    )
+    from foldq.uq.sampling import random_design
+
+    x = random_design(ISHIGAMI.problem, 20, seed=0).values
+    np.testing.assert_allclose(ishigami_array(x), [ishigami(*r) for r in x], rtol=1e-14)
+    a = (0.0, 1.0, 9.0)
+    x = random_design(sobol_g_problem(a), 20, seed=1).values
+    expected = [sobol_g(a, **{f"x{i + 1}": v for i, v in enumerate(r)}) for r in x]
+    np.testing.assert_allclose(sobol_g_array(x, a), expected, rtol=1e-14)
+
+
+def test_borehole_physics():
+    """Flow is proportional to the head difference Hu - Hl and falls with the length L."""
+    from foldq.uq.benchmarks import BOREHOLE_BOUNDS, borehole_array
+
+    mid = np.array([(lo + hi) / 2 for _, lo, hi in BOREHOLE_BOUNDS])
+    x = np.tile(mid, (3, 1))
+    x[1, 3] += 50.0  # Hu
+    x[2, 6] += 200.0  # L
+    y = borehole_array(x)
+    assert y[1] / y[0] == pytest.approx((mid[3] + 50 - mid[5]) / (mid[3] - mid[5]), rel=1e-12)
+    assert y[2] < y[0]
+    assert 10 < y[0] < 300  # m^3/yr
+
+
+def test_bench_uq_smoke_run_has_every_section():
+    from foldq.studies import bench_uq
+
+    res = bench_uq.run(bench_uq.BenchUQConfig.smoke())
+    assert set(res) >= {"pce", "pce_unseen", "saltelli", "sequential", "config"}
+    assert set(res["pce"]) == {"ishigami", "sobol_g8"}
+    assert set(res["pce_unseen"]) == {"borehole", "sobol_g6_other_a"}
+    seq = res["sequential"]["ishigami"]
+    assert seq["stopped_by_tolerance"] == 1 and seq["runs"][0]["max_error"] < 0.05
+    row = res["saltelli"]["sobol_g8"]["rows"][0]
+    assert 0 <= row["coverage"] <= 1 and row["median_halfwidth_over_error"] > 0

@@ -54,6 +54,9 @@ __all__ = [
     "LINEAR_SD",
     "ishigami_array",
     "sobol_g_array",
+    "borehole_problem",
+    "borehole_array",
+    "BOREHOLE_BOUNDS",
 ]
 
 
@@ -201,3 +204,26 @@ def sobol_g_array(x: np.ndarray, a: Sequence[float] = SOBOL_G_A) -> np.ndarray:
     if x.ndim != 2 or x.shape[1] != a.size:
         raise ValueError(f"x must have shape (n, {a.size}), got {x.shape}")
     return np.prod((np.abs(4.0 * x - 2.0) + a) / (1.0 + a), axis=1)
+
+
+# --- test functions without closed-form indices (reference indices computed numerically) --
+
+BOREHOLE_BOUNDS = (
+    ("rw", 0.05, 0.15), ("r", 100.0, 50_000.0), ("Tu", 63_070.0, 115_600.0),
+    ("Hu", 990.0, 1110.0), ("Tl", 63.1, 116.0), ("Hl", 700.0, 820.0), ("L", 1120.0, 1680.0),
+    ("Kw", 9855.0, 12_045.0),
+)
+"""Borehole inputs with the uniform ranges of Morris, Mitchell & Ylvisaker (1993),
+"Bayesian design and analysis of computer experiments", Technometrics 35, 243-255."""
+
+
+def borehole_problem() -> Problem:
+    """Eight uniform inputs of the borehole water-flow function (:data:`BOREHOLE_BOUNDS`)."""
+    return Problem(inputs=[Input(n, uniform(lo, hi)) for n, lo, hi in BOREHOLE_BOUNDS])
+
+
+def borehole_array(x: np.ndarray) -> np.ndarray:
+    """Borehole flow rate (m^3/yr, Harper & Gupta 1983) on an array (n, 8); shape (n,)."""
+    rw, r, tu, hu, tl, hl, length, kw = np.asarray(x, dtype=float).T
+    lr = np.log(r / rw)
+    return 2 * np.pi * tu * (hu - hl) / (lr * (1 + 2 * length * tu / (lr * rw**2 * kw) + tu / tl))
