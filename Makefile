@@ -5,7 +5,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: test test-slow report bench bench-uq lint clean
+.PHONY: test test-slow report bench bench-uq bench-uq-engine lint clean
 
 $(STAMP): pyproject.toml requirements/lock.txt
 	$(PYTHON) -m venv $(VENV)
@@ -38,6 +38,11 @@ bench: $(STAMP)
 # the UQ study from an empty store and again warm (about 10 minutes)
 bench-uq: $(STAMP)
 	$(PY) -m foldq.studies.uq_fold --bench
+
+# the UQ engine on analytic test functions (PCE runs to error, Saltelli CI coverage; a few
+# minutes); OpenTURNS is compared if installed, never a runtime dependency
+bench-uq-engine: $(STAMP)
+	$(PY) -m foldq.studies.bench_uq
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check model uq studies tests
