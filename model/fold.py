@@ -360,9 +360,12 @@ def fold_angle(**params) -> float:
     Raises
     ------
     ValueError
-        Unknown parameter name, or a value outside its physical range (the message names it).
+        Unknown parameter name, a value of the wrong type, or outside its range (the message
+        names the field and the allowed values; see ``model.params``).
     FoldSolveError
-        The Newton solve did not converge.
+        Any failure of the solve (non-convergence, singular tangent, degenerate mesh,
+        non-finite stresses or angle), with its reason and load fraction; a non-finite angle
+        is never returned. numpy/scipy warnings are logged at DEBUG, not shown.
     """
     return _MODEL.angle(**params)
 
