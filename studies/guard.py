@@ -19,7 +19,8 @@ the same command resumes.
 
 Python warnings (numpy/scipy numerical warnings) are captured while the command runs: with
 ``-v`` each is logged; otherwise one summary line is printed at the end of a successful run
-(none under ``--quiet``, none after an error line).
+(none under ``--quiet``, none after an error line). The one exception: the warning that a
+Dask scheduler must be trusted is printed when it happens (unless ``--quiet``).
 """
 
 from __future__ import annotations
@@ -72,13 +73,17 @@ def signals() -> Iterator[None]:
 class WarningLog:
     """Counts of the warnings seen, by category and first line of the message."""
 
-    def __init__(self, verbose: bool) -> None:
-        self.verbose = verbose
+    def __init__(self, verbose: bool, quiet: bool = False) -> None:
+        self.verbose, self.quiet = verbose, quiet
         self.counts: Counter[tuple[str, str]] = Counter()
 
     def show(self, message: Any, category: type[Warning], filename: str, lineno: int,
              file: Any = None, line: Any = None) -> None:
         text = str(message).strip().splitlines()[0] if str(message).strip() else ""
+        if category.__name__ == "SchedulerTrustWarning":  # a security notice: said at once
+            if not self.quiet:
+                print(f"warning: {text}", file=sys.stderr)
+            return
         self.counts[(category.__name__, text[:100])] += 1
         if self.verbose:
             log.warning("%s: %s (%s:%d)", category.__name__, text, filename, lineno)
@@ -97,9 +102,10 @@ class WarningLog:
 
 
 @contextlib.contextmanager
-def captured_warnings(verbose: bool) -> Iterator[WarningLog]:
-    """Collect every warning raised in this process while the block runs."""
-    wlog = WarningLog(verbose)
+def captured_warnings(verbose: bool, quiet: bool = False) -> Iterator[WarningLog]:
+    """Collect every warning raised in this process while the block runs (the dask
+    scheduler-trust warning is printed at once unless ``quiet``)."""
+    wlog = WarningLog(verbose, quiet)
     with warnings.catch_warnings():
         warnings.simplefilter("always")
         warnings.showwarning = wlog.show
@@ -157,7 +163,7 @@ def run_command(func: Callable[[Any], int | None], args: Any) -> int:
     verbose = bool(getattr(args, "verbose", False))
     quiet = bool(getattr(args, "quiet", False))
     try:
-        with signals(), captured_warnings(verbose) as wlog:
+        with signals(), captured_warnings(verbose, quiet) as wlog:
             status = int(func(args) or 0)
             with contextlib.suppress(BrokenPipeError):
                 sys.stdout.flush()

@@ -332,3 +332,450 @@ def test_two_studies_write_one_store_at_once(tmp_path):
     assert _summary_numbers(outs[0][0]) == _summary_numbers(outs[1][0])
     for i in (1, 2):
         assert json.loads((tmp_path / f"out{i}" / "summary.json").read_text())["pce_runs"] == 11
+
+
+# ==================================================================================
+# Issue 13: hostile input, faults and signals (every case: exit status, one line, the field
+# named, files unchanged).
+# ==================================================================================
+import sqlite3  # noqa: E402
+import textwrap  # noqa: E402
+
+from foldq.studies import budget, guard  # noqa: E402
+from foldq.studies import io as sio  # noqa: E402
+from foldq.uq.executors import parse_executor  # noqa: E402
+
+DEEP = '[study]\nkind = "uq_fold"\n[design]\nband_values = ' + "[" * 50_000 + "]" * 50_000 + "\n"
+BIG_CSV = "sample,h_gel,h_pdms,angle_deg\n" + "".join(
+    f"{i},0.{600 + i % 300},0.4,50\n" for i in range(5000))
+
+
+def _foreign_db(path: Path) -> None:
+    conn = sqlite3.connect(path)
+    conn.execute("CREATE TABLE invoices (id INTEGER PRIMARY KEY, total REAL)")
+    conn.execute("INSERT INTO invoices VALUES (1, 9.5)")
+    conn.commit()
+    conn.close()
+
+
+def _with_store(w: Path, kind: str) -> Path:
+    path = w / "store.sqlite"
+    if kind == "config":
+        return w / "s.toml"
+    if kind == "csv":
+        path.write_text(GOOD_CSV)
+    elif kind == "random":
+        path.write_bytes(os.urandom(3000))
+    elif kind == "truncated":
+        st = uq.SQLiteStore(path)
+        for i in range(300):
+            st.put("m", {"i": i, "pad": "x" * 300}, output=1.0)
+        st.close()
+        conn = sqlite3.connect(path)
+        conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+        conn.execute("PRAGMA journal_mode = DELETE")
+        conn.close()
+        path.write_bytes(path.read_bytes()[:20_000])
+    elif kind == "foreign":
+        _foreign_db(path)
+    elif kind == "newer":
+        conn = sqlite3.connect(path)
+        conn.execute("CREATE TABLE foldq_meta (key TEXT PRIMARY KEY, value TEXT NOT NULL)")
+        conn.execute("INSERT INTO foldq_meta VALUES ('application', 'foldq.uq.store'), "
+                     "('schema_version', '7')")
+        conn.commit()
+        conn.close()
+    return path
+
+
+def _store_case(kind: str):
+    def build(w):
+        argv = _study(w, TINY)
+        return argv + ["--store", str(_with_store(w, kind))]
+    return build
+
+
+HOSTILE_CASES = [
+    # executors and dask
+    ("dask-toml-no-port", lambda w: _study(w, _toml(TINY, {'"serial"': '"dask:tcp://10.0.0.5"'})),
+     "study.executor: dask address"),
+    ("dask-toml-bad-port", lambda w: _study(w, _toml(TINY, {'"serial"': '"dask:h:70000"'})),
+     "study.executor"),
+    ("dask-toml-scheme", lambda w: _study(w, _toml(TINY, {'"serial"': '"dask:http://h:1"'})),
+     "study.executor: unknown dask address scheme"),
+    ("dask-toml-unconfirmed", lambda w: _study(w, _toml(TINY, {'"serial"': '"dask:h.lan:8786"'})),
+     "--allow-remote-executor"),
+    ("dask-toml-tls-unconfirmed",
+     lambda w: _study(w, _toml(TINY, {'"serial"': '"dask:tls://h.lan:8786"'})),
+     "study.executor: 'dask:tls://h.lan:8786'"),
+    ("executor-toml-int", lambda w: _study(w, _toml(TINY, {'"serial"': "4"})), "study.executor"),
+    ("executor-local-zero", lambda w: _study(w, TINY) + ["--executor", "local:0"], "--executor"),
+    ("executor-local-word", lambda w: _study(w, TINY) + ["--executor", "local:many"],
+     "--executor"),
+    ("executor-cli-no-port", lambda w: _study(w, TINY) + ["--executor", "dask:tcp://h"],
+     "--executor: dask address"),
+    ("executor-diag-bad-host",
+     lambda w: _diag(w, GOOD_CSV, "--executor", "dask:tcp://bad host:1"), "--executor"),
+    # run store files
+    ("store-is-config", _store_case("config"), "--store"),
+    ("store-is-csv", _store_case("csv"), "not an SQLite database"),
+    ("store-random-bytes", _store_case("random"), "not an SQLite database"),
+    ("store-truncated", _store_case("truncated"), "truncated"),
+    ("store-foreign", _store_case("foreign"), "another application"),
+    ("store-newer-schema", _store_case("newer"), "newer"),
+    # sizes past caps and the cost threshold
+    ("cap-n-mc", lambda w: _study(w, _toml(TINY, {"n_mc = 4": "n_mc = 1000000000"})),
+     "design.n_mc: must be <= 1,000,000"),
+    ("cost-n-mc", lambda w: _study(w, _toml(TINY, {"n_mc = 4": "n_mc = 1000000"})),
+     "design.n_mc: about"),
+    ("cap-pce-order", lambda w: _study(w, _toml(TINY, {"pce_max_order = 1":
+                                                       "pce_max_order = 1000"})),
+     "design.pce_max_order: must be <= 20"),
+    ("cap-saltelli", lambda w: _study(w, _toml(TINY, {"saltelli_max_n = 2":
+                                                      "saltelli_max_n = 100000000"})),
+     "design.saltelli_max_n"),
+    ("cost-band", lambda w: _study(w, _toml(TINY, {"band_n = 2": "band_n = 200000"})),
+     "design.band_n: about"),
+    ("cap-grid-points", lambda w: _diag(w, GOOD_CSV, "--grid-points", "1000000"),
+     "--grid-points: must be <= 1,000"),
+    ("cap-n-perm", lambda w: _diag(w, GOOD_CSV, "--n-perm", "1000000000"), "--n-perm"),
+    ("cap-n-boot", lambda w: _diag(w, GOOD_CSV, "--n-boot", "1000000000"), "--n-boot"),
+    ("cost-csv-rows", lambda w: _diag(w, BIG_CSV), "about"),
+    # parser limits and empty selections
+    ("toml-deeply-nested", lambda w: _study(w, DEEP), "nested too deeply"),
+    ("report-sections-empty", lambda w: ["report", "--sections", ""], "--sections: empty"),
+    ("report-sections-commas", lambda w: ["report", "--sections", " , "], "--sections"),
+]
+
+
+@pytest.mark.parametrize("build, expected", [c[1:] for c in HOSTILE_CASES],
+                         ids=[c[0] for c in HOSTILE_CASES])
+def test_hostile_input_cli(capsys, work, build, expected):
+    argv = build(work)
+    before = {p: p.read_bytes() for p in work.rglob("*") if p.is_file()}
+    rc = main(argv)
+    out, err = capsys.readouterr()
+    assert rc == 2, err
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("error: ") and expected in lines[0], lines[0]
+    # every file as it was (store files included), nothing new
+    after = {p: p.read_bytes() for p in work.rglob("*") if p.is_file()}
+    assert after == before
+
+
+def test_foreign_database_as_store_keeps_its_journal_mode(capsys, work):
+    path = work / "app.db"
+    _foreign_db(path)
+    rc = main(_study(work, TINY) + ["--store", str(path)])
+    assert rc == 2 and "another application" in capsys.readouterr().err
+    conn = sqlite3.connect(path)
+    assert conn.execute("PRAGMA journal_mode").fetchone()[0] == "delete"
+    assert [r[0] for r in conn.execute("SELECT name FROM sqlite_master")] == ["invoices"]
+    conn.close()
+    assert not (work / "app.db-wal").exists()
+
+
+def test_remote_executor_from_toml_confirmed_by_flag_reaches_the_connection(capsys, work):
+    """With --allow-remote-executor the address is used (here: nobody listens -> exit 2)."""
+    pytest.importorskip("distributed")
+    from foldq.uq import executors
+
+    argv = _study(work, _toml(TINY, {'"serial"': '"dask:tcp://127.0.0.1:9"'}))
+    executors._warned_trust = False  # the trust warning, said once, first; then the error
+    rc = main([*argv, "--allow-remote-executor"])
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(lines) == 2, lines
+    assert "cannot connect to dask scheduler tcp://127.0.0.1:9" in lines[1]
+    assert lines[0].startswith("warning: dask scheduler tcp://127.0.0.1:9") and "trust" in lines[0]
+
+
+@pytest.mark.parametrize("spec, field", [("dask:", "executor"), ("local:-1", "executor"),
+                                         ("dask:tcp://h:x", "executor"), ("threads", "executor")])
+def test_executor_api_value_errors(spec, field):
+    with pytest.raises(ValueError, match=f"^{field}: "):
+        parse_executor(spec)
+
+
+def test_budget_api_refuses_without_allow_large_and_names_the_field():
+    cfg = uq_fold.UQFoldConfig(n_mc=2_000_000 // 2, store=None, out=None)
+    with pytest.raises(budget.BudgetError, match="design.n_mc: about"):
+        budget.check("uq_fold", cfg, "serial")
+    est = budget.check("uq_fold", cfg, "serial", allow_large=True)
+    assert est.runs > 1_000_000 and est.hours > budget.MAX_HOURS
+    with pytest.raises(budget.BudgetError, match="must be <= 20"):
+        budget.check("uq_fold", uq_fold.UQFoldConfig(pce_max_order=21), allow_large=True)
+
+
+def test_bundled_full_study_is_within_the_budget():
+    est = budget.check("uq_fold", uq_fold.UQFoldConfig(), "serial")
+    assert 4000 < est.runs < 10_000 and est.hours < budget.MAX_HOURS
+
+
+# ------------------------------------------------------------------ files
+@pytest.mark.parametrize("cell, escaped", [
+    ("=HYPERLINK(A1)", True), ("=2+3", True), ("+1+2", True), ("-1+cmd", True),
+    ("@SUM(A1:A2)", True),
+    ("\t=1", True), ("\r=1", True), ("-1.5", False), ("+2", False), ("-inf", False),
+    ("sample 1", False), ("", False),
+])
+def test_csv_cells_escaped_against_formula_injection(tmp_path, cell, escaped):
+    import csv
+
+    df = pd.DataFrame({"sample": [cell], "angle_deg": [-1.25]})
+    sio.write_csv(df, tmp_path / "t.csv", root=tmp_path, index=False)
+    want = "'" + cell if escaped else cell
+    assert sio.escape_cell(cell) == want
+    raw = (tmp_path / "t.csv").read_bytes().decode()
+    assert raw.startswith("sample,angle_deg\n") and want in raw
+    if "\r" not in cell:  # (pandas does not quote a bare CR; the cell still starts with ')
+        with open(tmp_path / "t.csv", newline="") as fh:
+            rows = list(csv.reader(fh))
+        assert rows[1] == [want, "-1.25"]  # numbers untouched
+
+
+def test_sample_id_formula_written_escaped_by_study_writer(tmp_path):
+    """A study writer (paper-style table through studies.io) never writes a live formula."""
+    df = pd.DataFrame({"sample": ["=1+1", "2"], "h_gel": [0.6, 0.7]})
+    sio.write_csv(df, tmp_path / "samples.csv", root=tmp_path, index=False)
+    first = (tmp_path / "samples.csv").read_text().splitlines()[1]
+    assert first.startswith("'=1+1,")
+
+
+def test_planted_symlink_is_replaced_not_followed(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious\n")
+    (out / "summary.json").symlink_to(victim)
+    sio.write_json(out / "summary.json", {"x": 1}, root=out)
+    assert victim.read_text() == "precious\n"
+    assert not (out / "summary.json").is_symlink()
+    assert json.loads((out / "summary.json").read_text()) == {"x": 1}
+
+
+def test_planted_symlinked_folder_is_refused(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (out / "figures").symlink_to(elsewhere, target_is_directory=True)
+    with pytest.raises(sio.OutputError, match="outside the output folder"):
+        sio.write_text(out / "figures" / "a.txt", "x", root=out)
+    assert list(elsewhere.iterdir()) == []
+
+
+def test_write_failure_leaves_previous_file_and_no_temp(tmp_path, monkeypatch):
+    """Fault injection (always runs): fsync fails with ENOSPC mid-write."""
+    import errno
+
+    target = tmp_path / "summary.json"
+    target.write_bytes(SENTINEL)
+
+    def full(fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(sio.os, "fsync", full)
+    with pytest.raises(OSError, match="No space"):
+        sio.write_json(target, {"big": list(range(1000))}, root=tmp_path)
+    assert target.read_bytes() == SENTINEL
+    assert [p.name for p in tmp_path.iterdir()] == ["summary.json"]
+
+
+@pytest.fixture
+def tiny_disk(tmp_path):
+    """A 64 KiB tmpfs (root only; skipped where mounting is not allowed)."""
+    mnt = tmp_path / "disk"
+    mnt.mkdir()
+    if os.geteuid() != 0 or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs",
+                                            str(mnt)], capture_output=True).returncode != 0:
+        pytest.skip("cannot mount a small tmpfs here")
+    yield mnt
+    subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
+
+
+def test_full_disk_keeps_previous_results_and_cli_says_one_line(tiny_disk, capsys):
+    target = tiny_disk / "summary.json"
+    target.write_bytes(SENTINEL)
+    big = {"rows": ["x" * 1000] * 200}  # ~200 kB > 64 KiB
+    with pytest.raises(OSError) as info:
+        sio.write_json(target, big, root=tiny_disk)
+    assert info.value.errno == 28  # ENOSPC
+    assert target.read_bytes() == SENTINEL
+    assert [p.name for p in tiny_disk.iterdir()] == ["summary.json"]  # no temp file left
+
+    class Args:
+        verbose = quiet = False
+
+    rc = guard.run_command(lambda a: sio.write_json(target, big, root=tiny_disk), Args())
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 1 and len(err) == 1 and "No space left on device" in err[0]
+    assert str(target.parent) in err[0] or "summary.json" in err[0] or "cannot" in err[0]
+    assert target.read_bytes() == SENTINEL
+
+
+def test_truncated_summary_from_a_killed_run_does_not_break_the_writer(tmp_path):
+    """Writers never read previous outputs: a cut summary.json is simply replaced."""
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "summary.json").write_text('{"wall_s_cold": 12.5, "timing": {"a"')  # cut
+    sio.write_json(out / "summary.json", {"n": 1}, root=out)
+    assert json.loads((out / "summary.json").read_text()) == {"n": 1}
+
+
+def test_jsonable_is_strict_json():
+    d = {"nan": float("nan"), "inf": np.float64("inf"), "arr": np.arange(2),
+         "path": Path("/x"), "b": np.bool_(True), 3: (1, 2)}
+    text = sio.dumps_json(d, indent=None)
+    assert json.loads(text) == {"nan": None, "inf": None, "arr": [0, 1], "path": "/x",
+                                "b": True, "3": [1, 2]}
+    assert "NaN" not in text and "Infinity" not in text
+
+
+# ------------------------------------------------------------------ the CLI's outer layer
+class _Args:
+    def __init__(self, verbose=False, quiet=False):
+        self.verbose, self.quiet = verbose, quiet
+
+
+def _warns(n):
+    import warnings
+
+    def cmd(args):
+        for _ in range(n):
+            warnings.warn("Ill-conditioned matrix (rcond=1e-18)", RuntimeWarning, stacklevel=1)
+        print("result")
+        return 0
+    return cmd
+
+
+@pytest.mark.parametrize("quiet, verbose, n_lines", [(False, False, 1), (True, False, 0),
+                                                     (False, True, 1)])
+def test_warnings_summarised_once(capsys, caplog, quiet, verbose, n_lines):
+    rc = guard.run_command(_warns(31), _Args(verbose, quiet))
+    out, err = capsys.readouterr()
+    assert rc == 0 and out == "result\n"
+    lines = err.strip().splitlines()
+    assert len(lines) == n_lines, err
+    if n_lines:
+        assert "31 warning(s)" in lines[0] and "RuntimeWarning" in lines[0]
+    if verbose:  # each one logged
+        assert sum("Ill-conditioned" in r.message for r in caplog.records) >= 31
+
+
+@pytest.mark.parametrize("exc, status, text", [
+    (MemoryError("cannot allocate 8 TiB"), 1, "out of memory"),
+    (RecursionError("maximum recursion depth exceeded"), 2, "nested too deeply"),
+    (OSError(28, "No space left on device", "/x/summary.json"), 1, "/x/summary.json"),
+    (uq.StoreUnavailable("/x/r.sqlite: run store locked by another process"), 1, "locked"),
+    (uq.StoreError("/x/r.sqlite: damaged run store"), 2, "/x/r.sqlite"),
+    (model.FoldSolveError("did not converge", 0.44), 1, "solve failed"),
+    (KeyError("surprise"), 1, "KeyError"),
+])
+def test_every_ending_is_one_line_with_its_status(capsys, exc, status, text):
+    def cmd(args):
+        import warnings
+
+        warnings.warn("noise before the failure", RuntimeWarning, stacklevel=1)
+        raise exc
+
+    rc = guard.run_command(cmd, _Args())
+    err = capsys.readouterr().err
+    assert rc == status
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and text in lines[0] and "Traceback" not in err, err
+
+
+def test_closed_pipe_is_quiet(tmp_path):
+    p = subprocess.Popen([*FOLDQ, "angle", "--json"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE)
+    p.stdout.close()  # the reader went away (foldq angle --json | true)
+    err = p.stderr.read().decode()
+    p.wait(timeout=120)
+    assert err == "" and p.returncode == guard.EXIT_PIPE
+
+
+# ------------------------------------------------------------------ signals and workers
+_SLOW_SCRIPT = textwrap.dedent("""
+    import os, sys, time
+    from foldq import uq
+    from foldq.studies import guard
+
+    def slow(x):
+        time.sleep(30)
+        return x
+
+    class Args:
+        verbose = quiet = True
+
+    def cmd(args):
+        store = uq.SQLiteStore(sys.argv[1])
+        uq.evaluate(slow, [{"x": float(i)} for i in range(4)], executor="local:2",
+                    store=store, progress=False, model_id="slow")
+        return 0
+
+    sys.exit(guard.run_command(cmd, Args()))
+""")
+
+
+def _children(pid: int) -> list[int]:
+    out = subprocess.run(["ps", "-o", "pid=", "--ppid", str(pid)], capture_output=True,
+                         text=True).stdout
+    return [int(x) for x in out.split()]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    stat = Path(f"/proc/{pid}/stat")
+    return not (stat.exists() and stat.read_text().split()[2] == "Z")
+
+
+def _start_slow(tmp_path):
+    script = tmp_path / "slow.py"
+    script.write_text(_SLOW_SCRIPT)
+    p = subprocess.Popen([sys.executable, str(script), str(tmp_path / "s.sqlite")],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    t0 = time.monotonic()
+    while len(_children(p.pid)) < 2 and time.monotonic() - t0 < 60:
+        time.sleep(0.1)
+    workers = _children(p.pid)
+    assert len(workers) >= 2, p.stderr.read() if p.poll() is not None else "no workers"
+    time.sleep(0.5)  # the initializers ran (prctl, parent watch)
+    return p, workers
+
+
+def _gone(pids, timeout=10.0):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        if not any(_alive(w) for w in pids):
+            return True
+        time.sleep(0.1)
+    return False
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="uses ps/proc")
+@pytest.mark.parametrize("sig, status, word", [(signal.SIGTERM, 143, "terminated"),
+                                               (signal.SIGINT, 130, "interrupted")])
+def test_signal_stops_pool_and_workers_one_line(tmp_path, sig, status, word):
+    p, workers = _start_slow(tmp_path)
+    p.send_signal(sig)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == status, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith(f"error: {word}") and "resume" in lines[0]
+    assert _gone(workers), "pool workers survived their parent's signal"
+    st = uq.SQLiteStore(tmp_path / "s.sqlite")
+    assert st.integrity_check() == "ok" and len(st) == 0  # nothing half-written
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="uses ps/proc")
+def test_sigkill_leaves_no_orphaned_worker(tmp_path):
+    p, workers = _start_slow(tmp_path)
+    p.kill()
+    p.communicate(timeout=60)
+    assert _gone(workers), "orphaned pool workers still running after SIGKILL of the parent"

@@ -415,7 +415,9 @@ class _Runner:
                 self.record(g, out)
             self.bar.update(len(groups))
 
-    def pool(self, pool: Any, tasks: list) -> None:
+    def pool(self, pool: Any, tasks: list, cancel: bool = True) -> None:
+        """Submit every task and record results as they complete (``cancel``: cancel the
+        futures left when interrupted; not for a pool whose workers are killed instead)."""
         futures = {pool.submit(fn, *args): groups for fn, args, groups in tasks}
         try:
             for fu in _as_completed(list(futures)):
@@ -436,8 +438,9 @@ class _Runner:
                     self.record(g, out)
                 self.bar.update(len(groups))
         except BaseException:
-            for fu in futures:
-                fu.cancel()
+            if cancel:
+                for fu in futures:
+                    fu.cancel()
             raise
 
 
@@ -564,8 +567,8 @@ def _dispatch(f: Any, spec: ExecutorSpec, params: list[dict[str, Any]], rows: li
     if spec.kind == "local":
         workers = spec.workers or max_workers or os.cpu_count() or 1
         pool = process_pool(workers)
-        try:
-            runner.pool(pool, _tasks(f, params, rows, workers, chunksize))
+        try:  # interrupted: the workers are killed, futures left to the pool
+            runner.pool(pool, _tasks(f, params, rows, workers, chunksize), cancel=False)
         except BaseException:
             shutdown_pool(pool, interrupted=True)
             raise

@@ -290,8 +290,10 @@ def _kill_workers(pool: cf.ProcessPoolExecutor) -> None:
 def shutdown_pool(pool: cf.ProcessPoolExecutor, interrupted: bool = False) -> None:
     """Shut ``pool`` down: wait for it normally, kill its workers when ``interrupted``."""
     if interrupted:
+        # kill first, and leave the pending futures to the pool's manager thread (cancelling
+        # them here races with it marking them broken: InvalidStateError on Python 3.11)
         _kill_workers(pool)
-        pool.shutdown(wait=False, cancel_futures=True)
+        pool.shutdown(wait=False, cancel_futures=False)
     else:
         pool.shutdown(wait=True, cancel_futures=True)
     _POOLS.discard(pool)
@@ -303,6 +305,6 @@ def terminate_pools() -> int:
     for pool in pools:
         _kill_workers(pool)
         with contextlib.suppress(Exception):
-            pool.shutdown(wait=False, cancel_futures=True)
+            pool.shutdown(wait=False, cancel_futures=False)
         _POOLS.discard(pool)
     return len(pools)
