@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from . import params as _params
+from .gel_field import FieldGelLaw, fit_gel_field
 from .materials import Materials
 from .mechanics import lame_from_young
 from .mesh import HingeMesh, build_mesh
@@ -113,6 +114,10 @@ def material_arrays(
     nu = np.where(gel, mats.nu_gel, mats.nu_pdms)
     mu, kappa = lame_from_young(E, nu)
     eps = np.where(gel, mats.swelling_strain, mats.pdms_swelling_strain)
+    if mats.gel_model == "field":
+        law = FieldGelLaw(fit_gel_field(mats.E_gel, mats.nu_gel, mats.swelling_strain))
+        return MaterialField(mu=mu, kappa=kappa, eps=np.where(gel, 0.0, eps),
+                             energy=mats.energy, law=law, law_mask=gel)
     return MaterialField(mu=mu, kappa=kappa, eps=eps, energy=mats.energy)
 
 
@@ -280,7 +285,7 @@ class FoldModel:
         return result
 
     #: Parameters of the reference solve taken from the spec (they fix the mesh topology).
-    _REFERENCE_KEEP = ("variant", "energy", "bc", "generalized_plane_strain", "refine",
+    _REFERENCE_KEEP = ("variant", "gel_model", "energy", "bc", "generalized_plane_strain", "refine",
                        "panel_thickness", "strip_length", "overlap", "bridge_margin", "bond")
 
     def _reference_start(self, key, solver, spec: FoldSpec):

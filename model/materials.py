@@ -107,6 +107,11 @@ class Materials:
         Free linear swelling strain of the PDMS (paper: 0).
     energy : {"swollen", "reference"}
         Whether the hyperelastic energy is per unit swollen or per unit reference volume.
+    gel_model : {"thermal", "field"}
+        ``"thermal"``: the paper's thermal analogy (neo-Hookean with an isotropic swelling
+        eigenstretch); ``"field"``: the Flory-Rehner field-theory gel of ``model.gel_field``
+        (constants fitted to E_gel, nu_gel and the free-swelling curve scaled to
+        ``swelling_strain``; ``energy`` does not apply to it).
     """
 
     E_gel: float = 22.0
@@ -118,6 +123,7 @@ class Materials:
     swelling_strain: float = field(default_factory=lambda: swelling_strain("secant"))
     pdms_swelling_strain: float = 0.0
     energy: str = "swollen"
+    gel_model: str = "thermal"
 
     def __post_init__(self):
         for name in ("E_gel", "E_gel_hot", "E_pdms"):
@@ -132,5 +138,7 @@ class Materials:
             v = getattr(self, name)
             if not np.isfinite(v) or not (-0.9 < v < 3.0):
                 raise ValueError(f"{name} must be a linear strain in (-0.9, 3), got {v!r}")
+        if self.gel_model not in ("thermal", "field"):
+            raise ValueError(f"gel_model must be 'thermal' or 'field', got {self.gel_model!r}")
         if self.energy not in ("swollen", "reference"):
             raise ValueError(f"energy must be 'swollen' or 'reference', got {self.energy!r}")

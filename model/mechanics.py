@@ -24,6 +24,8 @@ __all__ = [
     "first_piola",
     "tangent",
     "ENERGY_CONVENTIONS",
+    "det3",
+    "inv_transpose3",
 ]
 
 ENERGY_CONVENTIONS = ("swollen", "reference")
@@ -70,6 +72,16 @@ def _inv_transpose3(F, J):
     C[2, 1] = F[0, 2] * F[1, 0] - F[0, 0] * F[1, 2]
     C[2, 2] = F[0, 0] * F[1, 1] - F[0, 1] * F[1, 0]
     return C / J
+
+
+def det3(F):
+    """Determinant of arrays of 3x3 matrices, shape (3, 3, ...) -> (...)."""
+    return _det3(F)
+
+
+def inv_transpose3(F, J):
+    """``F^-T`` of arrays of 3x3 matrices given their determinants ``J``."""
+    return _inv_transpose3(F, J)
 
 
 def _volume_factor(s, energy: str):

@@ -240,6 +240,9 @@ TABLE: tuple[Param, ...] = (
     Param("bond", "", "full", "gel bonded to every PDMS face ('full') or to the groove floor "
           "only, walls and cap sliding ('floor')", kind="choice", choices=("full", "floor"),
           spec="geometry"),
+    Param("gel_model", "", "thermal", "gel constitutive model: the paper's thermal analogy or "
+          "the Flory-Rehner field theory (model.gel_field)", kind="choice",
+          choices=("thermal", "field"), spec="materials"),
     Param("energy", "", "swollen", "hyperelastic energy per swollen or per reference volume",
           kind="choice", choices=("swollen", "reference"), spec="materials"),
     Param("bc", "", "symmetry", "boundary condition on the symmetry plane (see SolverOptions)",

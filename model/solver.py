@@ -132,12 +132,17 @@ class MaterialField:
     """Material parameters at every quadrature point, shape (nelements, nqp).
 
     ``eps`` is the free linear swelling strain at full load; the load fraction scales it.
+    ``law`` (optional) replaces the neo-Hookean at the points of ``law_mask``: an object with
+    ``energy_density(F, lam)`` and ``tangent_plane(F, lam)`` (layout of
+    :func:`model.mechanics.tangent_plane`), e.g. the field-theory gel of ``model.gel_field``.
     """
 
     mu: np.ndarray
     kappa: np.ndarray
     eps: np.ndarray
     energy: str = "swollen"
+    law: object | None = None
+    law_mask: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -296,6 +301,8 @@ class FoldSolver:
         """Total strain energy (per unit out-of-plane depth) at load fraction ``lam``."""
         F = self.deformation_gradient(u)
         W = energy_density(F, field.mu, field.kappa, 1.0 + lam * field.eps, field.energy)
+        if field.law is not None:
+            W[field.law_mask] = field.law.energy_density(F[:, :, field.law_mask], lam)
         return float(np.sum(W * self.dx)) + self._contact(u, field, False)[0]
 
     def residual_and_tangent(
@@ -307,6 +314,10 @@ class FoldSolver:
         # trial states may invert elements (J <= 0): caught below, not worth a warning
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
             P, A, A_p3, A_33 = tangent_plane(F, field.mu, field.kappa, s, field.energy)
+            if field.law is not None:
+                m = field.law_mask
+                P[:, :, m], A[..., m], A_p3[..., m], A_33[m] = field.law.tangent_plane(
+                    F[:, :, m], lam)
         if not np.all(np.isfinite(P)):
             raise FloatingPointError("non-finite stress (element inverted)")
         dNdx = self.dN * self.dx  # (nb, 2, nel, nq)

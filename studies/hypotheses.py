@@ -101,6 +101,8 @@ VARIANTS = (
             (("variant", "groove"), ("bond", "floor"))),
     Variant("bridge", "thinned PDMS 0.5 mm longer than the gel each side, free gel ends",
             (("variant", "bridge"), ("bridge_margin", 0.5))),
+    Variant("field_gel", "groove (bonded), Flory-Rehner field-theory gel (gel_model='field')",
+            (("variant", "groove"), ("gel_model", "field")), start=(1.5,)),
     Variant("overlap_cap", "over-printed bonded gel cap; hinge width + overhang on theta_t, s2",
             (("variant", "overlap"),), ("hinge_width", "overlap"), (1.8, 0.25), (0.5, 0.02),
             (9.9, 2.0)),
