@@ -115,7 +115,9 @@ def material_arrays(
     mu, kappa = lame_from_young(E, nu)
     eps = np.where(gel, mats.swelling_strain, mats.pdms_swelling_strain)
     if mats.gel_model == "field":
-        law = FieldGelLaw(fit_gel_field(mats.E_gel, mats.nu_gel, mats.swelling_strain))
+        scale = (None if E_gel_field is None
+                 else np.broadcast_to(E_gel / mats.E_gel, gel.shape)[gel])
+        law = FieldGelLaw(fit_gel_field(mats.E_gel, mats.nu_gel, mats.swelling_strain), scale)
         return MaterialField(mu=mu, kappa=kappa, eps=np.where(gel, 0.0, eps),
                              energy=mats.energy, law=law, law_mask=gel)
     return MaterialField(mu=mu, kappa=kappa, eps=eps, energy=mats.energy)

@@ -156,6 +156,18 @@ class GelFieldParams:
         del f33
         return P, A, A_p3, A_33
 
+    def tangent(self, F, T_c):
+        """Stress and the full tangent ``dP_iJ / dF_kL`` (3D; layout of
+        :func:`model.mechanics.tangent`)."""
+        J = _det3(F)
+        FiT = _inv_transpose3(F, J)
+        a, b, bJ = self._ab(J, T_c)
+        eye = np.eye(3).reshape((3, 3) + (1,) * (F.ndim - 2))
+        A = (a * np.einsum("ik...,JL...->iJkL...", eye, eye)
+             + bJ * np.einsum("iJ...,kL...->iJkL...", FiT, FiT)
+             - b * np.einsum("iL...,kJ...->iJkL...", FiT, FiT))
+        return a * F + b * FiT, A
+
 
 def _chi_rows(lam, T_c, G):
     """Rows of the linear free-swelling condition in (A0, B0, A1, B1) at stretches ``lam``."""
@@ -216,7 +228,7 @@ def fit_gel_field(E_gel: float = 22.0, nu_gel: float = 0.28, swelling_strain: fl
     def nu_gap(lc):
         return _fit_at(lc, T, ratio, E_gel, nu_gel).moduli(T_COLD)[1] - nu_gel
 
-    grid = np.linspace(1.05 * ratio.max(), 12.0, 60)
+    grid = np.geomspace(1.05 * ratio.max(), 12.0, 16)
     vals = []
     for lc in grid:
         try:
@@ -239,18 +251,36 @@ class FieldGelLaw:
 
     ``lam = 0`` is 45 C (the stress-free reference), ``lam = 1`` is 22 C, linear in between
     (chi is linear in T, so the load path is a straight line in chi).
+
+
+    Parameters
+    ----------
+    params : GelFieldParams
+    scale : ndarray, optional
+        Per-point factor on the whole energy (one per masked point), e.g. ``E(x, y) / E_gel``
+        of a cross-link gradient: the stiffness scales, the free-swelling curve is unchanged.
     """
 
-    def __init__(self, params: GelFieldParams):
+    def __init__(self, params: GelFieldParams, scale: np.ndarray | None = None):
         self.params = params
+        self.scale = None if scale is None else np.asarray(scale, dtype=float)
 
     @staticmethod
     def temperature(lam) -> float:
         """Temperature (deg C) at load fraction ``lam``."""
         return T_HOT + (T_COLD - T_HOT) * float(lam)
 
+    def _scaled(self, arrays):
+        if self.scale is None:
+            return arrays
+        return tuple(x * self.scale for x in arrays)
+
     def energy_density(self, F, lam):
-        return self.params.energy_density(F, self.temperature(lam))
+        W = self.params.energy_density(F, self.temperature(lam))
+        return W if self.scale is None else W * self.scale
 
     def tangent_plane(self, F, lam):
-        return self.params.tangent_plane(F, self.temperature(lam))
+        return self._scaled(self.params.tangent_plane(F, self.temperature(lam)))
+
+    def tangent(self, F, lam):
+        return self._scaled(self.params.tangent(F, self.temperature(lam)))

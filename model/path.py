@@ -102,6 +102,9 @@ def path_fields(
     list of MaterialField, length ``path.n_steps + 1``; the first has zero swelling.
     """
     mats = parse(p).materials
+    if mats.gel_model != "thermal":
+        raise ValueError("the temperature-path formulation is the thermal analogy's: "
+                         f"gel_model must be 'thermal', got {mats.gel_model!r}")
     base = material_field(solver, mats)
     gel = (solver.hmesh.material == 1)[:, None] & np.ones((1, solver.nq), dtype=bool)
     T = path.temperatures()

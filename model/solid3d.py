@@ -52,7 +52,7 @@ def z_points(half_width: float, n_z: int, z_ratio: float = 1.0) -> np.ndarray:
 
 
 def extrude(
-    hmesh: HingeMesh, half_width: float, n_z: int, z_ratio: float = 1.0
+    hmesh: HingeMesh, half_width: float, n_z: int, z_ratio: float = 1.0, end_wall: float = 0.0
 ) -> tuple[MeshHex, np.ndarray]:
     """Hexahedral mesh of the half strip: the 2D mesh extruded over ``0 <= z <= half_width``.
 
@@ -61,6 +61,12 @@ def extrude(
 
     The 2D mesh is a tensor grid with void cells removed, so the extrusion is the 3D tensor
     grid of its x and y lines with the same cells removed.
+
+    ``end_wall > 0`` closes the groove at the strip edge: the last ``end_wall`` mm of the
+    width (one element layer) is PDMS up to the panel top (a groove cut short of the edge) and
+    the gel ends there, its end face free (no gel over the wall: a bonded thin gel cap over the
+    wall creases, as in the 2D ``"overlap"`` variant, and stalls near load fraction 0.8);
+    ``0`` leaves the groove open at the edge, where the gel can extrude.
 
     Returns
     -------
@@ -71,10 +77,20 @@ def extrude(
     p = hmesh.mesh.p
     xs = np.unique(np.round(p[0], 12))
     ys = np.unique(np.round(p[1], 12))
-    zs = z_points(half_width, n_z, z_ratio)
+    if not (0.0 <= end_wall < half_width):
+        raise ValueError(f"end_wall must be in [0, {half_width}) mm, got {end_wall!r}")
+    if end_wall > 0.0:
+        zs = np.append(z_points(half_width - end_wall, n_z, z_ratio), half_width)
+    else:
+        zs = z_points(half_width, n_z, z_ratio)
     m = MeshHex.init_tensor(xs, ys, zs)
     c = m.p[:, m.t].mean(axis=1)
     mat = hmesh.geometry.material_at(c[0], c[1])
+    if end_wall > 0.0:
+        g = hmesh.geometry
+        end = (c[2] > half_width - end_wall) & (mat == 1)
+        mat = np.where(end & (c[1] < g.panel_thickness), 0, mat)
+        mat = np.where(end & (c[1] >= g.panel_thickness), -1, mat)
     drop = np.flatnonzero(mat < 0)
     if drop.size:
         m = m.remove_elements(drop)
@@ -99,6 +115,8 @@ class Solid3DSolver(FoldSolver):
         ``ElementHex2`` (27 nodes) if True, else ``ElementHex1``.
     z_ratio : float
         Grading of the layers towards the free edge (see :func:`z_points`).
+    end_wall : float
+        PDMS wall (mm) closing the groove at the strip edge (see :func:`extrude`).
     """
 
     def __init__(
@@ -109,12 +127,13 @@ class Solid3DSolver(FoldSolver):
         n_z: int = 3,
         quadratic: bool = True,
         z_ratio: float = 1.0,
+        end_wall: float = 0.0,
     ):
         self.options = options or SolverOptions()
         if self.options.generalized_plane_strain:
             raise ValueError("generalized_plane_strain has no meaning in 3D")
         self.hmesh = hmesh
-        self.mesh3d, self.material3d = extrude(hmesh, half_width, n_z, z_ratio)
+        self.mesh3d, self.material3d = extrude(hmesh, half_width, n_z, z_ratio, end_wall)
         self.element = ElementHex2() if quadratic else ElementHex1()
         self.basis = make_basis(self.mesh3d, self.element, self.options.intorder)
         b = self.basis
@@ -223,6 +242,9 @@ class Solid3DSolver(FoldSolver):
         F = self.deformation_gradient(u)
         s = 1.0 + lam * field.eps
         P, A = tangent(F, field.mu, field.kappa, s, field.energy)
+        if field.law is not None:  # the field-theory gel (model.gel_field)
+            m = field.law_mask
+            P[:, :, m], A[..., m] = field.law.tangent(F[:, :, m], lam)
         if not np.all(np.isfinite(P)):
             raise FloatingPointError("non-finite stress (element inverted)")
         dNdx = self.dN * self.dx
@@ -326,7 +348,7 @@ def _penetration(loc, disp, sel, g, solver, half_width) -> float:
 
 def solve_fold_3d(
     half_width: float = 5.0, n_z: int = 3, quadratic: bool = True, z_ratio: float = 1.0,
-    **params,
+    end_wall: float = 0.0, **params,
 ) -> Solid3DResult:
     """Solve the 3D half strip for fold ``params`` (as :func:`model.fold_angle`).
 
@@ -340,6 +362,8 @@ def solve_fold_3d(
         Quadratic (27-node) or linear hexahedra.
     z_ratio : float
         Grading of the layers towards the free edge (1: uniform; see :func:`z_points`).
+    end_wall : float
+        PDMS wall (mm) closing the groove at the strip edge (0: open groove end).
     **params
         Fold parameters; ``generalized_plane_strain`` must be False, ``refine`` refines the 2D
         mesh that is extruded.
@@ -351,7 +375,7 @@ def solve_fold_3d(
     fspec = parse(params)
     p, geom, mats, opts = fspec.params, fspec.geometry, fspec.materials, fspec.options
     hmesh = build_mesh(geom, fspec.mesh)
-    solver = Solid3DSolver(hmesh, opts, half_width, n_z, quadratic, z_ratio)
+    solver = Solid3DSolver(hmesh, opts, half_width, n_z, quadratic, z_ratio, end_wall)
     # quadrature-point materials from the 3D element map (same rule as the 2D model)
     fld = material_arrays(solver.material3d, solver.nq, mats)
     u, stats = solver.solve(fld)
@@ -373,6 +397,6 @@ def solve_fold_3d(
     return Solid3DResult(
         angle_deg=out[0], angle_mid_deg=out[1], angle_edge_deg=out[2], max_penetration=pen,
         params={**p, "half_width": half_width, "n_z": n_z, "quadratic": quadratic,
-                "z_ratio": z_ratio},
+                "z_ratio": z_ratio, "end_wall": end_wall},
         ndof=solver.ndof, nelements=solver.nel, stats=stats,
     )

@@ -96,16 +96,16 @@ VARIANTS = (
     Variant("beam", "Timoshenko bilayer (plane strain, nominal E, h), length set by theta_t",
             beam=True, lower=(0.1,), upper=(50.0,)),
     Variant("groove", "groove, gel bonded to floor and walls (current default)",
-            (("variant", "groove"), ("bond", "full"))),
+            (("variant", "groove"), ("bond", "full"), ("gel_model", "thermal"))),
     Variant("groove_sliding", "groove, gel bonded to the floor, walls frictionless contact",
-            (("variant", "groove"), ("bond", "floor"))),
+            (("variant", "groove"), ("bond", "floor"), ("gel_model", "thermal"))),
     Variant("bridge", "thinned PDMS 0.5 mm longer than the gel each side, free gel ends",
-            (("variant", "bridge"), ("bridge_margin", 0.5))),
+            (("variant", "bridge"), ("bridge_margin", 0.5), ("gel_model", "thermal"))),
     Variant("field_gel", "groove (bonded), Flory-Rehner field-theory gel (gel_model='field')",
             (("variant", "groove"), ("gel_model", "field")), start=(1.5,)),
     Variant("overlap_cap", "over-printed bonded gel cap; hinge width + overhang on theta_t, s2",
-            (("variant", "overlap"),), ("hinge_width", "overlap"), (1.8, 0.25), (0.5, 0.02),
-            (9.9, 2.0)),
+            (("variant", "overlap"), ("gel_model", "thermal")), ("hinge_width", "overlap"),
+            (1.8, 0.25), (0.5, 0.02), (9.9, 2.0)),
 )
 
 
@@ -123,7 +123,8 @@ class HypothesesConfig:
     ----------
     variants : tuple of Variant
     current_default : str
-        Name of the variant that is the model default now (the rule's baseline).
+        Name of the variant that was the model default when the rule was written (the rule's
+        baseline; "groove", the thermal-analogy groove, before this study).
     """
 
     variants: tuple[Variant, ...] = VARIANTS

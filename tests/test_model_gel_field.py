@@ -83,3 +83,31 @@ def test_unconstrained_fe_gel_follows_its_free_swelling_curve(gel):
 def test_field_gel_folds_the_default_hinge():
     a = FoldModel(warm=None).angle(gel_model="field")
     assert 30.0 < a < 150.0
+
+
+def test_full_tangent_matches_finite_differences(gel, rng):
+    F = 1.3 * (np.eye(3)[:, :, None] + 0.2 * rng.uniform(-1.0, 1.0, (3, 3, 4)))
+    P, A = gel.tangent(F, 35.0)
+    h = 1e-6
+    for k in range(3):
+        for L in range(3):
+            Fp, Fm = F.copy(), F.copy()
+            Fp[k, L] += h
+            Fm[k, L] -= h
+            dP = (gel.tangent(Fp, 35.0)[0] - gel.tangent(Fm, 35.0)[0]) / (2 * h)
+            np.testing.assert_allclose(dP, A[:, :, k, L], atol=1e-6 * np.abs(A).max())
+
+
+def test_uniform_modulus_field_changes_nothing():
+    fm = FoldModel(warm=None)
+    a = fm.angle(gel_model="field", hinge_width=1.1)
+    b = fm.solve(E_gel_field=lambda x, y: np.full_like(x, 22.0), gel_model="field",
+                 hinge_width=1.1).angle_deg
+    assert b == pytest.approx(a, abs=1e-9)
+
+
+def test_path_model_refuses_the_field_gel():
+    from foldq.model.path import CoolingPath, PathModel
+
+    with pytest.raises(ValueError, match="gel_model"):
+        PathModel().angle(CoolingPath(n_steps=3), gel_model="field")
