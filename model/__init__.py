@@ -6,7 +6,7 @@ result (deformed mesh, displacement, solver statistics); :func:`defaults` lists 
 
 from . import params
 from .analytic import timoshenko_curvature, timoshenko_fold_angle
-from .batch import BatchResult, fold_angles, solve_batch
+from .batch import BatchResult, FoldAngles, fold_angles, solve_batch
 from .fold import (
     DEFAULT_HINGE_WIDTH,
     FoldModel,
@@ -27,6 +27,7 @@ from .solver import FoldSolver, SolverOptions
 __all__ = [
     "BatchResult",
     "DEFAULT_HINGE_WIDTH",
+    "FoldAngles",
     "FoldModel",
     "FoldResult",
     "FoldSolveError",

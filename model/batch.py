@@ -19,8 +19,9 @@ Reproducibility of warm starts
   from the cold solve's in the last digits: measured 1.6e-7 deg at most on a 40-row random
   design over the paper's ranges (h_gel 0.55-0.95, h_pdms 0.35-0.5 mm, E_gel 22 +/- 4 kPa,
   swelling 0.9016 +/- 0.02), where the warm batch took 12 instead of 30 Newton iterations
-  per row (median) and 2.8x less wall time. At that level a row's angle depends on the other
-  rows of the design (adding a row may change its neighbours' angles by ~1e-7 deg).
+  per row (median) and 2.4-2.8x less wall time (two runs on a shared machine). At that
+  level a row's angle depends on the other rows of the design (adding a row may change its
+  neighbours' angles by ~1e-7 deg).
   ``warm=False`` solves every row from rest: each angle then equals ``model.fold_angle``
   bit for bit.
 """
@@ -40,7 +41,7 @@ from .fold import FoldModel
 from .solver import FoldSolveError
 from .spec import FoldSpec
 
-__all__ = ["BatchResult", "fold_angles", "solve_batch"]
+__all__ = ["BatchResult", "FoldAngles", "fold_angles", "solve_batch"]
 
 log = logging.getLogger(__name__)
 
@@ -98,7 +99,11 @@ class BatchResult:
         return df
 
 
-def _check(samples, names, fixed) -> tuple[np.ndarray, tuple[str, ...], list[FoldSpec]]:
+def _check(samples, names, fixed, invalid: str):
+    """``(x, names, specs, reasons)``: rows as FoldSpecs (None and a reason for a bad row when
+    ``invalid="nan"``)."""
+    if invalid not in ("raise", "nan"):
+        raise ValueError(f"invalid must be 'raise' or 'nan', got {invalid!r}")
     names = tuple(names)
     floats = _params.numeric_names()
     bad = [n for n in names if n not in floats]
@@ -114,14 +119,18 @@ def _check(samples, names, fixed) -> tuple[np.ndarray, tuple[str, ...], list[Fol
     if x.ndim != 2 or x.shape[1] != len(names):
         raise ValueError(f"samples must have shape (n, {len(names)}) for names {list(names)}, "
                          f"got {np.shape(samples)}")
-    specs = []
+    specs: list[FoldSpec | None] = []
+    reasons = [""] * x.shape[0]
     for i, row in enumerate(x):
         try:
             specs.append(FoldSpec.from_params({**fixed, **dict(zip(names, row.tolist(),
                                                                    strict=True))}))
         except ValueError as err:
-            raise ValueError(f"samples row {i}: {err}") from None
-    return x, names, specs
+            if invalid == "raise":
+                raise ValueError(f"samples row {i}: {err}") from None
+            specs.append(None)
+            reasons[i] = f"invalid input: {err}"
+    return x, names, specs, reasons
 
 
 def _prim_order(z: np.ndarray) -> list[int]:
@@ -155,6 +164,7 @@ def solve_batch(
     fixed: Mapping | None = None,
     warm: bool = True,
     model: FoldModel | None = None,
+    invalid: str = "raise",
 ) -> BatchResult:
     """Fold angles of every row of ``samples`` in this process (see the module docstring).
 
@@ -170,6 +180,10 @@ def solve_batch(
         Start each solve from the nearest solved row's solution (True) or from rest (False).
     model : FoldModel, optional
         Solver cache to use (default: a new one); its own ``warm`` policy is not used.
+    invalid : {"raise", "nan"}
+        A row outside the parameter ranges raises before any solve (``"raise"``), or is a NaN
+        row with the ValueError's message as its reason, never solved (``"nan"``: for sampled
+        designs whose distribution tails leave the model's range).
 
     Returns
     -------
@@ -178,45 +192,83 @@ def solve_batch(
     Raises
     ------
     ValueError
-        Before any solve: bad names, shape, or a row outside the parameter ranges (naming the
-        row and the field). Solve failures are not raised: they are NaN rows with a reason.
+        Before any solve: bad names, shape, or (``invalid="raise"``) a row outside the
+        parameter ranges, naming the row and the field. Solve failures are never raised: they
+        are NaN rows with a reason.
     """
-    x, names, specs = _check(samples, names, fixed)
-    if warm:  # give Newton room to turn quadratic from a neighbour's solution
-        specs = [replace(s, options=replace(s.options, warm_max_iter=WARM_MAX_ITER))
-                 for s in specs]
+    x, names, specs, reason = _check(samples, names, fixed, invalid)
     n = x.shape[0]
+    if warm:  # give Newton room to turn quadratic from a neighbour's solution
+        specs = [None if s is None else
+                 replace(s, options=replace(s.options, warm_max_iter=WARM_MAX_ITER))
+                 for s in specs]
     fm = model or FoldModel(warm=None)
-    angle, frac = np.full(n, np.nan), np.zeros(n)
-    iters, secs, start = np.zeros(n, dtype=int), np.zeros(n), np.full(n, -1)
-    reason = [""] * n
-    sort = np.lexsort(x.T[::-1])  # numbering by value: the order of the rows does not matter
-    span = np.ptp(x, axis=0) if n else np.ones(len(names))
-    z = (x[sort] - (x.min(axis=0) if n else 0.0)) / np.where(span > 0, span, 1.0)
+    out = {"angle": np.full(n, np.nan), "frac": np.zeros(n), "iters": np.zeros(n, dtype=int),
+           "secs": np.zeros(n), "start": np.full(n, -1), "reason": reason}
+    ok = np.array([s is not None for s in specs], dtype=bool)
+    valid = np.flatnonzero(ok)
+    xv = x[valid]
+    sort = valid[np.lexsort(xv.T[::-1])]  # numbering by value: the row order does not matter
+    span = np.ptp(xv, axis=0) if valid.size else np.ones(len(names))
+    lo = xv.min(axis=0) if valid.size else np.zeros(len(names))
+    z = (x[sort] - lo) / np.where(span > 0, span, 1.0)
     groups: dict = {}
     for k, i in enumerate(sort):
         groups.setdefault(fm.topology(specs[i]), []).append(k)
     for group in groups.values():
-        solved: list[int] = []  # positions (in sorted numbering) with a converged state
-        states: dict[int, np.ndarray] = {}
         order = [group[o] for o in _prim_order(z[group])] if warm else group
-        for k in order:
-            i = int(sort[k])
-            pk = _nearest(z, k, solved) if warm else -1
-            t0 = time.perf_counter()
-            try:
-                res = fm.solve_spec(specs[i], u0=states.get(pk))
-            except FoldSolveError as err:
-                reason[i], frac[i], iters[i] = str(err), err.load_fraction, err.iterations
-                log.debug("batch row %d failed: %s", i, err)
-            else:
-                angle[i], frac[i], iters[i] = res.angle_deg, 1.0, res.stats.iterations
-                start[i] = int(sort[pk]) if pk >= 0 else -1
-                solved.append(k)
-                states[k] = res.state
-            secs[i] = time.perf_counter() - t0
-    return BatchResult(names=names, samples=x, angle_deg=angle, reason=tuple(reason),
-                       load_fraction=frac, iterations=iters, seconds=secs, start=start)
+        _solve_group(fm, order, sort, z, specs, warm, out)
+    return BatchResult(names=names, samples=x, angle_deg=out["angle"],
+                       reason=tuple(out["reason"]), load_fraction=out["frac"],
+                       iterations=out["iters"], seconds=out["secs"], start=out["start"])
+
+
+def _solve_group(fm, order, sort, z, specs, warm, out) -> None:
+    """Solve the rows ``sort[k]`` for ``k`` in ``order`` (one topology), filling ``out``."""
+    solved: list[int] = []  # positions (in sorted numbering) with a converged state
+    states: dict[int, np.ndarray] = {}
+    for k in order:
+        i = int(sort[k])
+        pk = _nearest(z, k, solved) if warm else -1
+        t0 = time.perf_counter()
+        try:
+            res = fm.solve_spec(specs[i], u0=states.get(pk))
+        except FoldSolveError as err:
+            out["reason"][i] = str(err)
+            out["frac"][i], out["iters"][i] = err.load_fraction, err.iterations
+            log.debug("batch row %d failed: %s", i, err)
+        else:
+            out["angle"][i], out["frac"][i] = res.angle_deg, 1.0
+            out["iters"][i] = res.stats.iterations
+            out["start"][i] = int(sort[pk]) if pk >= 0 else -1
+            solved.append(k)
+            states[k] = res.state
+        out["secs"][i] = time.perf_counter() - t0
+
+
+@dataclass(frozen=True)
+class FoldAngles:
+    """The fold model as a vectorised model: ``FoldAngles(names)(X, **fixed) -> (Y, reasons)``.
+
+    The shape ``uq.Batch`` expects (``model`` does not import ``uq``): ``X`` of shape
+    ``(m, len(names))``, ``Y`` the angles (deg, NaN for failed or invalid rows), ``reasons``
+    None for a good row, else the failure message. Picklable (process pools).
+
+    Attributes
+    ----------
+    names : tuple of str
+    warm : bool
+    invalid : {"nan", "raise"}
+        Rows outside the parameter ranges (default: NaN with a reason, see :func:`solve_batch`).
+    """
+
+    names: tuple[str, ...]
+    warm: bool = True
+    invalid: str = "nan"
+
+    def __call__(self, X, **fixed):
+        r = solve_batch(X, self.names, fixed, self.warm, invalid=self.invalid)
+        return r.angle_deg, [m or None for m in r.reason]
 
 
 def fold_angles(
@@ -224,6 +276,7 @@ def fold_angles(
     names: Sequence[str],
     fixed: Mapping | None = None,
     warm: bool = True,
+    invalid: str = "raise",
 ) -> np.ndarray:
     """Fold angles (deg) of every row of ``samples``; NaN where the solve failed.
 
@@ -239,9 +292,11 @@ def fold_angles(
     fixed : mapping, optional
         Other fold parameters shared by every row.
     warm : bool
+    invalid : {"raise", "nan"}
+        See :func:`solve_batch`.
 
     Returns
     -------
     ndarray, shape (n,)
     """
-    return solve_batch(samples, names, fixed, warm).angle_deg
+    return solve_batch(samples, names, fixed, warm, invalid=invalid).angle_deg

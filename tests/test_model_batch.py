@@ -73,3 +73,18 @@ def test_bad_designs_raise_before_any_solve(samples, names, fixed, match):
 def test_empty_design():
     res = model.solve_batch(np.zeros((0, 2)), NAMES)
     assert res.angle_deg.shape == (0,) and res.to_frame().empty
+
+
+def test_invalid_rows_as_nan_and_the_vectorised_callable():
+    import pickle
+
+    x = np.array([[0.6, 0.4], [0.6, 0.7995], [-1.0, 0.4]])
+    res = model.solve_batch(x, NAMES, invalid="nan")
+    assert res.angle_deg[0] == model.fold_angle(h_gel=0.6, h_pdms=0.4)  # the only valid row
+    assert np.isnan(res.angle_deg[1:]).all()
+    assert res.reason[1].startswith("invalid input: h_pdms") and "h_gel" in res.reason[2]
+    fn = pickle.loads(pickle.dumps(model.FoldAngles(NAMES)))
+    y, reasons = fn(x, E_gel=22.0)
+    assert y[0] == res.angle_deg[0] and reasons[0] is None and "h_pdms" in reasons[1]
+    with pytest.raises(ValueError, match="invalid"):
+        model.solve_batch(x, NAMES, invalid="skip")
