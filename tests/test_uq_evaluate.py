@@ -408,3 +408,34 @@ def test_batch_bad_shape_and_missing_name_raise():
                  progress=False)
     with pytest.raises(ValueError, match="Batch.names"):
         Batch(lambda X: X, ())
+
+
+class FoldBatch:
+    """The fold model's batch solver as a ``uq.Batch`` function (picklable)."""
+
+    def __init__(self, names, warm):
+        self.names, self.warm = tuple(names), warm
+
+    def __call__(self, X, **fixed):
+        from foldq import model
+
+        r = model.solve_batch(X, self.names, fixed or None, warm=self.warm)
+        return r.angle_deg, list(r.reason)
+
+
+def test_fold_model_batch_through_evaluate_matches_per_point_and_is_stored(tmp_path):
+    from foldq import model
+    from foldq.uq import Batch
+
+    names = ("h_gel", "h_pdms")
+    pts = [{"h_gel": g, "h_pdms": p} for g, p in [(0.6, 0.4), (0.7, 0.45), (0.8, 0.4)]]
+    pts.append({"h_gel": 0.45, "h_pdms": 0.4, "variant": "overlap"})  # does not converge
+    store = SQLiteStore(tmp_path / "runs.sqlite")
+    bm = Batch(FoldBatch(names, warm=False), names, model_id="fold-batch-test")
+    ev = evaluate(bm, pts, executor="serial", store=store, progress=False)
+    cold = [model.fold_angle(**p) for p in pts[:3]]
+    assert ev.outputs[:3].tolist() == cold  # warm=False: bit for bit the per-point solves
+    assert ev.failed.tolist() == [False, False, False, True]
+    assert "converge" in ev.error_messages[3]
+    again = evaluate(bm, pts, executor="serial", store=store, progress=False)
+    assert again.n_computed == 0 and again.outputs[:3].tolist() == cold

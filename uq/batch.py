@@ -46,7 +46,7 @@ class Batch:
         ``names`` (columns in that order); ``fixed`` are the other keyword parameters, the same
         for every row of one call. ``Y`` has shape ``(m,)`` or ``(m, k)``; a row with a NaN is a
         failure. ``fn`` may instead return ``(Y, reasons)`` with ``reasons`` a sequence of
-        ``m`` failure messages (str, an exception, or None for a good row).
+        ``m`` failure messages (str, an exception, or None / "" for a good row).
     names : sequence of str
         The parameters that vary row by row (at least one, distinct).
     model_id : str, optional
@@ -128,7 +128,8 @@ def run_block(batch: Batch, X: np.ndarray, fixed: dict[str, Any]) -> list[Outcom
     out: list[Outcome] = []
     for i in range(m):
         row = Y[i]
-        bad = bool(np.isnan(row).any()) or (reasons is not None and reasons[i] is not None)
+        # a reason that is None or "" marks a good row (model.solve_batch uses "")
+        bad = bool(np.isnan(row).any()) or (reasons is not None and bool(reasons[i]))
         if bad:
             etype, emsg = _reason(None if reasons is None else reasons[i])
             out.append((False, None, etype, emsg, d, False))

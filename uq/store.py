@@ -29,7 +29,6 @@ import os
 import sqlite3
 import threading
 import time
-import urllib.request
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,7 +44,9 @@ from .storefile import (
     StoreError,
     StoreUnavailable,
     check_header,
+    check_store_file,
     inspect_file,
+    numeric,
     translate,
 )
 
@@ -517,7 +518,7 @@ class SQLiteStore(RunStore):
                 value = json.loads(output)
             except (TypeError, ValueError):
                 value = None
-            if not _numeric(value):
+            if not numeric(value):
                 raise StoreError(f"{where}: stored as a success but its output "
                                  f"{str(output)[:40]!r} is not a number or list of numbers")
         return Record(key=key, model_id=model_id, params=par, ok=bool(ok), output=value,
@@ -596,32 +597,3 @@ class SQLiteStore(RunStore):
                 return str(conn.execute("PRAGMA integrity_check").fetchone()[0])
         except StoreError as exc:
             return str(exc)
-
-
-def _numeric(v: Any) -> bool:
-    if isinstance(v, bool):
-        return False
-    if isinstance(v, int | float):
-        return True
-    return isinstance(v, list) and all(isinstance(x, int | float) and not isinstance(x, bool)
-                                       for x in v)
-
-
-def check_store_file(path: str | os.PathLike[str], timeout: float = 5.0) -> None:
-    """Check that ``path`` is absent, empty or a usable foldq run store, changing nothing.
-
-    Raises :class:`StoreError` (one line naming the file and the damage) otherwise; used
-    before a study starts computing.
-    """
-    p = Path(path)
-    if not check_header(p):
-        return
-    try:
-        uri = "file:" + urllib.request.pathname2url(str(p.resolve())) + "?mode=ro"
-        conn = sqlite3.connect(uri, uri=True, timeout=timeout)
-    except sqlite3.Error as exc:
-        raise translate(p, exc, "opening it") from None
-    try:
-        inspect_file(p, conn)
-    finally:
-        conn.close()

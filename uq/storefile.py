@@ -18,8 +18,11 @@ are :class:`StoreUnavailable` (a ``RuntimeError``): the file is fine, the moment
 
 from __future__ import annotations
 
+import os
 import sqlite3
+import urllib.request
 from pathlib import Path
+from typing import Any
 
 __all__ = [
     "APPLICATION",
@@ -28,6 +31,8 @@ __all__ = [
     "StoreError",
     "StoreUnavailable",
     "check_header",
+    "check_store_file",
+    "numeric",
     "inspect_file",
     "translate",
 ]
@@ -147,3 +152,33 @@ def inspect_file(path: Path, conn: sqlite3.Connection) -> str:
     raise StoreError(f"{path}: not a foldq run store: an SQLite database of another "
                      f"application (tables {shown}); foldq leaves it unchanged, choose another "
                      "store file")
+
+
+def numeric(v: Any) -> bool:
+    """True for a number or a list of numbers (a stored output)."""
+    if isinstance(v, bool):
+        return False
+    if isinstance(v, int | float):
+        return True
+    return isinstance(v, list) and all(isinstance(x, int | float) and not isinstance(x, bool)
+                                       for x in v)
+
+
+def check_store_file(path: str | os.PathLike[str], timeout: float = 5.0) -> None:
+    """Check that ``path`` is absent, empty or a usable foldq run store, changing nothing.
+
+    Raises :class:`StoreError` (one line naming the file and the damage) otherwise; used
+    before a study starts computing.
+    """
+    p = Path(path)
+    if not check_header(p):
+        return
+    try:
+        uri = "file:" + urllib.request.pathname2url(str(p.resolve())) + "?mode=ro"
+        conn = sqlite3.connect(uri, uri=True, timeout=timeout)
+    except sqlite3.Error as exc:
+        raise translate(p, exc, "opening it") from None
+    try:
+        inspect_file(p, conn)
+    finally:
+        conn.close()
