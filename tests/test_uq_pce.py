@@ -298,11 +298,17 @@ def test_c_large_loo_error_warns_and_flags():
     """(c) Sobol' G at n = 50 by OLS: LOO 1.48 and S1 of the dominant input 0 +/- 0.21, with
     no warning."""
     bench = sobol_g_benchmark()
-    with pytest.warns(UserWarning, match="LOO error"):
+    with pytest.warns(UserWarning, match="relative error .* > 0.1"):
         res = pce(sobol_g, bench.problem, 50, seed=0, executor="serial", progress=False,
                   n_bootstrap=20, method="ols")
     assert res.loo > LOO_WARN and res.loo_warning
     assert res.to_dict()["loo_warning"] is True
+    # the sparse fit's corrected LOO error is optimistic here (~0.001 for a validation error
+    # of ~0.25): the cross-validated error of the selection raises the flag
+    with pytest.warns(UserWarning, match="cross-validation"):
+        sparse = pce(sobol_g, bench.problem, 50, seed=1, executor="serial", progress=False,
+                     n_bootstrap=20)
+    assert sparse.loo < LOO_WARN < sparse.cv_error and sparse.loo_warning
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         good = pce(polynomial, polynomial_problem(), 40, seed=0, executor="serial",

@@ -145,3 +145,11 @@ def test_copula_fit_and_scipy_marginals():
         GaussianCopula(("a", "b"), [[1.0, 0.5], [0.4, 1.0]])
     with pytest.raises(ValueError, match="not inputs"):
         Problem(inputs=[Input("a", normal(0, 1)), Input("c", normal(0, 1))], copula=cop)
+
+
+def test_with_fixed_drops_the_copula_of_a_fixed_input():
+    prob = _linear_problem()
+    assert prob.with_fixed(x3=0.0).copula is None
+    kept = prob.with_fixed(x1=0.0)
+    assert kept.copula is not None and kept.copula.names == ("x2", "x3")
+    assert kept.to_dict()["copula"]["corr"][0][1] == pytest.approx(RHO)

@@ -52,9 +52,14 @@ sparse expansion is just recovered (Ishigami, n = 50). An expansion that misses 
 ``hw_trunc = z sqrt(err S (1 - S)) + err`` and ``hw = sqrt(hw_boot**2 + hw_trunc**2)``.
 The CIs are therefore conservative where the error estimate is.
 
-A relative LOO error above ``LOO_WARN`` (0.1) triggers a ``UserWarning`` and sets
-``loo_warning``: the surrogate then misses more than a tenth of the output variance and its
-indices should not be trusted. Failed evaluations are dropped from the training set (counted
+A relative error ``max(loo, cv_error)`` above ``LOO_WARN`` (0.1) triggers a ``UserWarning``
+and sets ``loo_warning``: the surrogate may then miss more than a tenth of the output
+variance and its indices should not be trusted. The cross-validated error is part of the
+test because the LOO error of a sparse fit can be optimistic by two orders of magnitude
+(Sobol' G, 6 inputs, n = 50: corrected LOO 0.001-0.002, validation error 0.10-0.27); near
+the sample size where a sparse fit is just recovered it can warn on a fit that is in fact
+exact (Ishigami, n = 50): the fit is then fragile to losing a tenth of its points.
+Failed evaluations are dropped from the training set (counted
 in ``n_failed``).
 """
 
@@ -124,12 +129,12 @@ class PCEResult:
     n_bootstrap : int
     method : {"sparse", "ols"}
     loo_warning : bool
-        True when ``loo > LOO_WARN``: the surrogate's indices are unreliable.
+        True when ``max(loo, cv_error) > LOO_WARN``: the surrogate's indices are unreliable.
     n_rank_deficient : int
         Bootstrap refits that were rank deficient (dropped from the CIs).
     cv_error : float
-        Relative 10-fold cross-validation error of the whole selection (NaN without
-        bootstrap); ``max(loo, cv_error)`` widens the CIs.
+        Relative 10-fold cross-validation error of the whole selection (the LOO error when
+        n < 20); ``max(loo, cv_error)`` widens the CIs and sets ``loo_warning``.
     """
 
     problem: Problem
@@ -401,21 +406,22 @@ def fit_pce(
     s1_ci = np.full(problem.dimension, np.nan)
     st_ci = np.full(problem.dimension, np.nan)
     n_bad = 0
-    cv = math.nan
+    rng = np.random.default_rng(seed)
+    cv = cv_error(fit, tables, y, method, max_fraction, rng)
+    err = max(cv, fit.loo)
     if n_bootstrap:
-        rng = np.random.default_rng(seed)
         b1, bt, n_bad = bootstrap(fit, tables, y, n_bootstrap, rng)
         if n_bad:
             logger.warning("fit_pce: %d of %d bootstrap refits were rank deficient (dropped)",
                            n_bad, n_bootstrap)
-        cv = cv_error(fit, tables, y, method, max_fraction, rng)
         if len(b1) >= 2:
-            s1_ci = halfwidth(b1, s1, max(cv, fit.loo), conf_level)
-            st_ci = halfwidth(bt, st, max(cv, fit.loo), conf_level)
-    flag = bool(fit.loo > LOO_WARN)
+            s1_ci = halfwidth(b1, s1, err, conf_level)
+            st_ci = halfwidth(bt, st, err, conf_level)
+    flag = bool(err > LOO_WARN)
     if flag:
-        msg = (f"fit_pce: relative LOO error {fit.loo:.3g} > {LOO_WARN}: the PCE misses more "
-               f"than {LOO_WARN:.0%} of the output variance; its indices are unreliable "
+        msg = (f"fit_pce: relative error {err:.3g} > {LOO_WARN} (LOO {fit.loo:.3g}, 10-fold "
+               f"cross-validation of the selection {cv:.3g}): the PCE may miss more than "
+               f"{LOO_WARN:.0%} of the output variance; its indices are unreliable "
                f"(n = {n}, order {fit.order})")
         logger.warning(msg)
         warnings.warn(msg, UserWarning, stacklevel=2)
