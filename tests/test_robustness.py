@@ -703,7 +703,8 @@ _SLOW_SCRIPT = textwrap.dedent("""
     from foldq.studies import guard
 
     def slow(x):
-        time.sleep(30)
+        if x >= 2:  # the first two points finish at once, the others run on
+            time.sleep(30)
         return x
 
     class Args:
@@ -744,7 +745,12 @@ def _start_slow(tmp_path):
         time.sleep(0.1)
     workers = _children(p.pid)
     assert len(workers) >= 2, p.stderr.read() if p.poll() is not None else "no workers"
-    time.sleep(0.5)  # the initializers ran (prctl, parent watch)
+    store = tmp_path / "s.sqlite"
+    while time.monotonic() - t0 < 60:  # the two quick points are committed
+        if store.exists() and len(uq.SQLiteStore(store)) == 2:
+            break
+        time.sleep(0.1)
+    time.sleep(0.3)
     return p, workers
 
 
@@ -770,7 +776,9 @@ def test_signal_stops_pool_and_workers_one_line(tmp_path, sig, status, word):
     assert lines[0].startswith(f"error: {word}") and "resume" in lines[0]
     assert _gone(workers), "pool workers survived their parent's signal"
     st = uq.SQLiteStore(tmp_path / "s.sqlite")
-    assert st.integrity_check() == "ok" and len(st) == 0  # nothing half-written
+    # the finished evaluations are kept, nothing half-written, the interrupted ones absent
+    assert st.integrity_check() == "ok"
+    assert sorted(r.output for r in st.records()) == [0.0, 1.0] and st.stats().n_failed == 0
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="uses ps/proc")

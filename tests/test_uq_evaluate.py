@@ -309,6 +309,17 @@ def test_transient_errors_are_never_stored(exc, tmp_path):
     assert again.n_computed == 3 and again.n_failed == 0
 
 
+def test_keyboard_interrupt_in_the_model_propagates_and_is_not_stored():
+    def interrupted(x1, x2, x3, a, b):
+        raise KeyboardInterrupt
+
+    store = MemoryStore()
+    with pytest.raises(KeyboardInterrupt):
+        evaluate(interrupted, random_design(PROBLEM, 2, seed=1), executor="serial",
+                 store=store, progress=False, model_id="m")
+    assert len(store) == 0
+
+
 def test_transient_then_rerun_recomputes_only_those(tmp_path):
     store = MemoryStore()
     design = random_design(PROBLEM, 5, seed=2)
