@@ -10,7 +10,8 @@ seeds:
   otherwise) on the *same* points (scrambled Sobol' designs). Also on functions foldq was not
   tuned on: the borehole function and Sobol' G with a = (0, 0.5, 1, 2, 4, 8), whose reference
   indices come from a randomised-QMC Saltelli run with 2**16 base points (half-widths
-  recorded). A seed's grid stops once every method has reached 0.01.
+  recorded). A method's grid stops once it has reached 0.01 (runs to a target are the first
+  grid point that reaches it). The (case, seed) jobs run in two processes.
 * **Saltelli**: coverage of the 95 % CIs and the ratio max half-width / max actual error at
   N = 256..4096 (16 randomised-QMC replicates), and the old single-scramble bootstrap ratio.
 * **Sequential driver**: ``uq.sobol(tol=0.05)`` stop reason, runs and actual error.
@@ -24,6 +25,7 @@ import logging
 import time
 import warnings
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -55,12 +57,13 @@ class BenchUQConfig:
     seq_tol: float = 0.05
     reference_n: int = 2**16
     openturns: bool = True
+    workers: int = 2
 
     @classmethod
     def smoke(cls) -> BenchUQConfig:
         """A seconds-long configuration for the tests."""
         return cls(seeds=(0,), pce_grid=(50, 100), saltelli_n=(256,), coverage_seeds=3,
-                   reference_n=2**10, openturns=False)
+                   reference_n=2**10, openturns=False, workers=1)
 
 
 @dataclass(frozen=True)
@@ -122,26 +125,37 @@ def _openturns_indices(problem: uq.Problem, x: np.ndarray, y: np.ndarray):
 
 
 def _pce_seed(case: Case, seed: int, cfg: BenchUQConfig, use_ot: bool) -> list[dict]:
-    """Errors along the n grid for one seed; stops once every method reached min(targets)."""
+    """Errors along the n grid for one seed; a method stops once it reached min(targets)."""
     rows = []
+    done = {"foldq": False, "openturns": not use_ot}
     for n in cfg.pce_grid:
+        if all(done.values()):
+            break
         design = uq.make_design(case.problem, n, design="sobol", seed=seed)
         y = case.f(design.values)
-        t0 = time.perf_counter()
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)
-            res = uq.fit_pce(case.problem, design.values, y, n_bootstrap=0,
-                             germ=case.problem.germ_ppf(design.unit))
-        row = {"n": n, "foldq": _max_error(res.S1, res.ST, case), "foldq_loo": res.loo,
-               "foldq_terms": res.n_terms, "foldq_s": time.perf_counter() - t0}
-        if use_ot:
+        row: dict[str, Any] = {"n": n}
+        if not done["foldq"]:
+            t0 = time.perf_counter()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)
+                res = uq.fit_pce(case.problem, design.values, y, n_bootstrap=0,
+                                 germ=case.problem.germ_ppf(design.unit))
+            row.update(foldq=_max_error(res.S1, res.ST, case), foldq_loo=res.loo,
+                       foldq_cv=res.cv_error, foldq_terms=res.n_terms,
+                       foldq_s=time.perf_counter() - t0)
+            done["foldq"] = row["foldq"] <= min(cfg.targets)
+        if not done["openturns"]:
             got = _openturns_indices(case.problem, design.values, y)
             row["openturns"] = None if got is None else _max_error(*got, case)
+            done["openturns"] = got is None or row["openturns"] <= min(cfg.targets)
         rows.append(row)
-        done = [row["foldq"]] + ([row["openturns"]] if use_ot else [])
-        if all(e is not None and e <= min(cfg.targets) for e in done):
-            break
     return rows
+
+
+def _pce_job(args: tuple[str, int, BenchUQConfig, bool]) -> tuple[str, int, list[dict]]:
+    name, seed, cfg, use_ot = args
+    case = next(c for c in _analytic_cases() + _unseen_cases(cfg) if c.name == name)
+    return name, seed, _pce_seed(case, seed, cfg, use_ot)
 
 
 def _runs_to(rows: list[dict], key: str, target: float) -> int | None:
@@ -156,11 +170,21 @@ def _median_runs(values: list[int | None]) -> float | None:
 
 
 def bench_pce(cases: list[Case], cfg: BenchUQConfig, use_ot: bool) -> dict[str, Any]:
-    """Runs to each target error per case, method and seed, and their medians."""
+    """Runs to each target error per case, method and seed, and their medians.
+
+    The (case, seed) jobs run in ``cfg.workers`` processes (each job is deterministic).
+    """
+    jobs = [(c.name, s, cfg, use_ot) for c in cases for s in cfg.seeds]
+    if cfg.workers > 1:
+        with ProcessPoolExecutor(cfg.workers) as pool:
+            done = list(pool.map(_pce_job, jobs))
+    else:
+        done = [_pce_job(j) for j in jobs]
+    rows = {(name, seed): r for name, seed, r in done}
     out: dict[str, Any] = {}
     methods = ["foldq"] + (["openturns"] if use_ot else [])
     for case in cases:
-        per_seed = {s: _pce_seed(case, s, cfg, use_ot) for s in cfg.seeds}
+        per_seed = {s: rows[(case.name, s)] for s in cfg.seeds}
         summary = {}
         for m in methods:
             for t in cfg.targets:

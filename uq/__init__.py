@@ -12,6 +12,17 @@ It knows nothing about hinges: every estimator takes a model as any callable
 with one-call drivers :func:`monte_carlo`, :func:`sobol`, :func:`pce` and :func:`band`.
 Reference problems with analytic answers are in :mod:`uq.benchmarks`.
 
+Randomness: every stochastic function of the public API takes ``seed`` (an int, a
+``numpy.random.Generator`` or None) and turns it into a generator once with
+``np.random.default_rng(seed)``; nothing touches the global numpy generator. ``seed`` and not
+``rng`` because the sequential Saltelli driver needs a reproducible *integer* to continue its
+scrambled sequences, and one name for one thing keeps the API plain (no ``rng=`` alias is
+accepted; the private ``uq._stats`` helpers of the discrepancy code take a Generator ``rng``).
+
+Dependent inputs: ``Problem(inputs, copula=GaussianCopula.fit(data))``; Sobol' indices and PCE
+refuse such a problem; fit the PCE on ``problem.independent()`` and pass its ``predict`` to
+:func:`shapley_effects` or :func:`grouped_sobol` with the dependent problem.
+
 Examples
 --------
 >>> from foldq import uq
