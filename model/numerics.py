@@ -89,6 +89,8 @@ def make_basis(mesh, element, intorder: int) -> Basis:
     try:
         with np.errstate(all="ignore"):
             b = Basis(mesh, element, intorder=intorder)
+    except (MemoryError, OSError):  # transient resource errors are not a property of the mesh
+        raise
     except Exception as err:  # scikit-fem raises a bare Exception
         raise FoldSolveError(f"degenerate mesh: {err}", 0.0) from err
     if not (np.all(np.isfinite(b.dx)) and np.all(b.dx > 0.0)):

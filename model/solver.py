@@ -557,7 +557,7 @@ class FoldSolver:
                 if dlam < opts.min_step:
                     raise FoldSolveError(
                         "Newton did not converge and the load step fell below "
-                        f"{opts.min_step} (last failure: {stats['reason']})", lam,
+                        f"{opts.min_step}; last failure: {stats['reason']}", lam,
                         stats["iterations"],
                     )
                 continue

@@ -367,7 +367,20 @@ def test_non_convergence_reason_names_the_last_failure():
                                          min_step=0.05)
     with pytest.raises(FoldSolveError) as info:
         solver.solve(field)
-    _check_error(info.value, "last failure: no convergence in 2 iterations", None)
+    _check_error(info.value, "; last failure: no convergence in 2 iterations", None)
+
+
+def test_memory_error_is_not_a_degenerate_mesh(monkeypatch):
+    # a transient MemoryError must reach the caller as itself (never stored as the model's
+    # permanent FoldSolveError)
+    from foldq.model import numerics
+
+    def boom(*a, **k):
+        raise MemoryError("no room")
+
+    monkeypatch.setattr(numerics, "Basis", boom)
+    with pytest.raises(MemoryError):
+        FoldSolver(build_mesh(HingeGeometry(), SMALL))
 
 
 def test_failed_solves_print_nothing(capfd, recwarn, caplog):
