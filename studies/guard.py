@@ -19,8 +19,11 @@ the same command resumes.
 
 Python warnings (numpy/scipy numerical warnings) are captured while the command runs: with
 ``-v`` each is logged; otherwise one summary line is printed at the end of a successful run
-(none under ``--quiet``, none after an error line). The one exception: the warning that a
-Dask scheduler must be trusted is printed when it happens (unless ``--quiet``).
+(none under ``--quiet``, none after an error line). Without ``-v``, log records of level
+WARNING (e.g. "3 of 50 evaluations failed") are likewise held until the end: printed after a
+success (not under ``--quiet``), dropped after an error, whose one line says what happened.
+The one exception: the warning that a Dask scheduler must be trusted is printed when it
+happens (unless ``--quiet``).
 """
 
 from __future__ import annotations
@@ -112,6 +115,50 @@ def captured_warnings(verbose: bool, quiet: bool = False) -> Iterator[WarningLog
         yield wlog
 
 
+class _Deferred(logging.Handler):
+    """Holds WARNING+ log records until the command has ended."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.WARNING)
+        self.records: list[logging.LogRecord] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.records.append(record)
+
+
+@contextlib.contextmanager
+def deferred_logs(active: bool) -> Iterator[_Deferred | None]:
+    """While the block runs, the root logger's WARNING+ records are held back (``active``);
+    the caller replays them with :func:`replay` (after a success) or drops them (after an
+    error: its one line says it all)."""
+    if not active:
+        yield None
+        return
+    root = logging.getLogger()
+    saved = list(root.handlers)
+    held = _Deferred()
+    for h in saved:
+        root.removeHandler(h)
+    root.addHandler(held)
+    try:
+        yield held
+    finally:
+        root.removeHandler(held)
+        for h in saved:
+            root.addHandler(h)
+
+
+def replay(held: _Deferred | None) -> None:
+    """Pass the held records to the root logger's handlers (restored by then)."""
+    if held is None:
+        return
+    root = logging.getLogger()
+    for rec in held.records:
+        for h in root.handlers:
+            if rec.levelno >= h.level:
+                h.handle(rec)
+
+
 def _one_line(err: BaseException) -> str:
     return " ".join(str(err).split())
 
@@ -163,7 +210,8 @@ def run_command(func: Callable[[Any], int | None], args: Any) -> int:
     verbose = bool(getattr(args, "verbose", False))
     quiet = bool(getattr(args, "quiet", False))
     try:
-        with signals(), captured_warnings(verbose, quiet) as wlog:
+        with signals(), deferred_logs(not verbose) as held, \
+                captured_warnings(verbose, quiet) as wlog:
             status = int(func(args) or 0)
             with contextlib.suppress(BrokenPipeError):
                 sys.stdout.flush()
@@ -184,6 +232,8 @@ def run_command(func: Callable[[Any], int | None], args: Any) -> int:
         log.debug("command failed", exc_info=True)
         print(line, file=sys.stderr)
         return status
+    if not quiet:  # the run's warnings (failed evaluations...), after its results
+        replay(held)
     summary = wlog.summary()
     if summary is not None:
         if quiet:

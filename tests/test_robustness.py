@@ -787,3 +787,32 @@ def test_sigkill_leaves_no_orphaned_worker(tmp_path):
     p.kill()
     p.communicate(timeout=60)
     assert _gone(workers), "orphaned pool workers still running after SIGKILL of the parent"
+
+
+@pytest.mark.parametrize("fail, quiet", [(False, False), (False, True), (True, False)])
+def test_log_warnings_held_until_the_end(capsys, fail, quiet):
+    """A study's WARNING logs: after a success printed (not under --quiet), after an error
+    dropped: the error is one line."""
+    import logging
+
+    def cmd(args):
+        logging.getLogger("foldq.uq.evaluate").warning("3 of 50 computed evaluations failed")
+        if fail:
+            raise uq.StoreUnavailable("/x/r.sqlite: run store locked by another process")
+        print("result")
+        return 0
+
+    root = logging.getLogger()
+    handler = logging.StreamHandler(sys.stderr)
+    root.addHandler(handler)
+    try:
+        rc = guard.run_command(cmd, _Args(quiet=quiet))
+    finally:
+        root.removeHandler(handler)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == (1 if fail else 0)
+    assert len(err) == (1 if fail else (0 if quiet else 1)), err
+    if fail:
+        assert err[0].startswith("error: ") and "locked" in err[0]
+    elif not quiet:
+        assert "3 of 50" in err[0]
