@@ -31,6 +31,7 @@ __all__ = [
     "FoldSolveError",
     "FoldSpec",
     "check_params",
+    "fold_result",
     "defaults",
     "material_arrays",
     "material_field",
@@ -278,7 +279,7 @@ class FoldModel:
                 elif self.warm == "reference":
                     u0 = self._reference_start(key, solver, spec)
                 u, stats = solver.solve(fld, u0=u0)
-                result = self._result(solver, u, stats, spec.params)
+                result = fold_result(solver, u, stats, spec.params)
         except FoldSolveError as err:
             log.debug("fold solve failed for %s: %s", spec.params, err)
             raise
@@ -307,25 +308,31 @@ class FoldModel:
         """Fold angle in degrees."""
         return self.solve(**params).angle_deg
 
-    @staticmethod
-    def _result(solver: FoldSolver, u, stats: NewtonStats, p: dict) -> FoldResult:
-        loc = solver.basis.doflocs
-        phi = panel_rotation(solver.hmesh, loc, u)
-        n = loc.shape[1]
-        disp = np.vstack([u[0 : 2 * n : 2], u[1 : 2 * n : 2]])
-        lz = float(u[-1]) if solver.options.generalized_plane_strain else 1.0
-        angle = -2.0 * math.degrees(phi)
-        if not (math.isfinite(angle) and math.isfinite(lz)):
-            raise FoldSolveError("non-finite fold angle", 1.0, stats.iterations)
-        return FoldResult(
-            angle_deg=angle,
-            params=p,
-            hmesh=solver.hmesh,
-            doflocs=loc,
-            displacement=disp,
-            stretch_z=lz,
-            stats=stats,
-        )
+def fold_result(solver: FoldSolver, u: np.ndarray, stats: NewtonStats, p: dict) -> FoldResult:
+    """The :class:`FoldResult` of a converged state ``u`` of ``solver`` (2D solvers).
+
+    Raises
+    ------
+    FoldSolveError
+        The angle or the out-of-plane stretch is not finite (never returned as a result).
+    """
+    loc = solver.basis.doflocs
+    phi = panel_rotation(solver.hmesh, loc, u)
+    n = loc.shape[1]
+    disp = np.vstack([u[0 : 2 * n : 2], u[1 : 2 * n : 2]])
+    lz = float(u[-1]) if solver.options.generalized_plane_strain else 1.0
+    angle = -2.0 * math.degrees(phi)
+    if not (math.isfinite(angle) and math.isfinite(lz)):
+        raise FoldSolveError("non-finite fold angle", 1.0, stats.iterations)
+    return FoldResult(
+        angle_deg=angle,
+        params=p,
+        hmesh=solver.hmesh,
+        doflocs=loc,
+        displacement=disp,
+        stretch_z=lz,
+        stats=stats,
+    )
 
 
 _MODEL = FoldModel(warm=None)

@@ -31,6 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .params import defaults
+
 __all__ = ["Mechanism", "MECHANISMS", "mechanism_params", "gradient_modulus"]
 
 #: Thickness of the tensile specimens the gel modulus was measured on (mm; paper, Methods).
@@ -119,8 +121,6 @@ def mechanism_params(name: str, value: float, params: dict) -> dict:
     dict
         Keywords for :meth:`model.FoldModel.solve` (may include ``E_gel_field``).
     """
-    from .fold import defaults
-
     if name not in MECHANISMS:
         raise ValueError(f"mechanism must be one of {sorted(MECHANISMS)}, got {name!r}")
     lo, hi = MECHANISMS[name].bounds

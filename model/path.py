@@ -24,7 +24,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .fold import FoldModel, FoldResult, material_field
+from .fold import FoldResult, fold_result, material_field
 from .materials import SWELLING_READINGS, T_COLD, T_HOT, free_swelling_curve
 from .mechanics import first_piola, lame_from_young
 from .mesh import build_mesh
@@ -291,7 +291,7 @@ class PathModel:
         except FoldSolveError as err:
             log.debug("path solve failed for %s, %s: %s", params, path, err)
             raise
-        res = FoldModel._result(solver, u, stats, spec.params)
+        res = fold_result(solver, u, stats, spec.params)
         return FoldResult(
             angle_deg=res.angle_deg,
             params={**res.params, "path": asdict(path)},

@@ -351,13 +351,13 @@ def test_nan_material_is_fold_solve_error():
 
 
 def test_non_finite_result_is_never_an_angle():
-    from foldq.model.fold import FoldModel
+    from foldq.model.fold import fold_result
 
     solver, field = _solver()
     u, stats = solver.solve(field)
     u[::7] = np.nan
     with pytest.raises(FoldSolveError) as info:
-        FoldModel._result(solver, u, stats, {})
+        fold_result(solver, u, stats, {})
     _check_error(info.value, "non-finite fold angle", 1.0)
 
 
