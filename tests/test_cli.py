@@ -125,7 +125,7 @@ def test_study_on_a_dask_cluster_then_serial_from_the_store(capsys, tmp_path):
     assert set(first) == {"kind", "config", "out", "summary"}
     assert first["kind"] == "uq_fold" and first["out"] == str(tmp_path / "out")
     s = first["summary"]
-    assert s["saltelli_runs"] == 2 * 8 and s["pce_runs"] == 11
+    assert s["saltelli_runs"] == 4 * 8 and s["pce_runs"] == 11
     assert s["failed"] == {"mc": 0, "saltelli": 0, "pce": 0, "band": [0]}
     written = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert written["provenance"]["config"]["executor"].startswith("dask:")
@@ -134,12 +134,12 @@ def test_study_on_a_dask_cluster_then_serial_from_the_store(capsys, tmp_path):
     assert rc == 0, err
     again = json.loads(out)["summary"]
     assert again["store"]["computed_this_run"] == 0
-    assert again["store"]["n_ok"] == s["store"]["n_ok"] == 4 + 16 + 11 + 2
+    assert again["store"]["n_ok"] == s["store"]["n_ok"] == 4 + 32 + 11 + 2
     assert _numbers(again) == _numbers(s)
     # readable output
     rc, out, err = run(capsys, "study", str(cfg), "--executor", "serial")
     assert rc == 0, err
-    assert out.startswith("uq_fold: 33 evaluations (0 failed) in ")
+    assert out.startswith("uq_fold: 49 evaluations (0 failed) in ")
     assert f"wrote {tmp_path / 'out'}" in out and "swelling_strain" in out
 
 

@@ -81,9 +81,9 @@ CLI_CASES = [
      "design.n_mcc: unknown key; allowed"),
     ("toml-unknown-table", lambda w: _study(w, _toml(TINY, extra="[solver]\ntol = 1\n")),
      "solver: unknown table"),
-    ("toml-seed-string", lambda w: _study(w, _toml(TINY, {"seed = 7": 'seed = "abc"'})),
+    ("toml-seed-string", lambda w: _study(w, _toml(TINY, {"seed = 8": 'seed = "abc"'})),
      "study.seed: must be an integer >= 0, got 'abc'"),
-    ("toml-seed-negative", lambda w: _study(w, _toml(TINY, {"seed = 7": "seed = -1"})),
+    ("toml-seed-negative", lambda w: _study(w, _toml(TINY, {"seed = 8": "seed = -1"})),
      "study.seed"),
     ("toml-n-mc-float", lambda w: _study(w, _toml(TINY, {"n_mc = 4": "n_mc = 4.5"})),
      "design.n_mc"),
@@ -174,7 +174,7 @@ def test_bad_input_cli(capsys, work, build, expected):
 
 def test_bad_input_console_script_subprocess(work):
     """The installed entry point: exit status 2, one line, no traceback."""
-    (work / "s.toml").write_text(_toml(TINY, {"seed = 7": 'seed = "abc"'}))
+    (work / "s.toml").write_text(_toml(TINY, {"seed = 8": 'seed = "abc"'}))
     p = subprocess.run([*FOLDQ, "study", str(work / "s.toml")], capture_output=True, text=True,
                        cwd=work, timeout=120)
     assert p.returncode == 2
@@ -270,7 +270,7 @@ def _foldq_study(cfg: Path, *argv: str) -> subprocess.Popen:
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-N_POINTS = 4 + 2 * 8 + 11 + 2  # distinct evaluations of TINY (MC, Saltelli, PCE, band)
+N_POINTS = 4 + 4 * 8 + 11 + 2  # distinct evaluations of TINY (MC, Saltelli, PCE, band)
 
 
 def test_killed_study_resumes_losing_and_repeating_nothing(tmp_path, capsys):
