@@ -19,7 +19,8 @@ the same command resumes.
 
 Python warnings (numpy/scipy numerical warnings) are captured while the command runs: with
 ``-v`` each is logged; otherwise one summary line is printed at the end of a successful run
-(none under ``--quiet``, none after an error line). Without ``-v``, log records of level
+(none under ``--quiet``, none after an error line); warnings inside pool workers are
+shown only with ``-v``. Without ``-v``, log records of level
 WARNING (e.g. "3 of 50 evaluations failed") are likewise held until the end: printed after a
 success (not under ``--quiet``), dropped after an error, whose one line says what happened.
 The one exception: the warning that a Dask scheduler must be trusted is printed when it
@@ -207,8 +208,11 @@ def _stop_pools() -> None:
 
 def run_command(func: Callable[[Any], int | None], args: Any) -> int:
     """Run ``func(args)`` under :func:`signals` and :func:`captured_warnings`; exit status."""
+    from foldq.uq import executors
+
     verbose = bool(getattr(args, "verbose", False))
     quiet = bool(getattr(args, "quiet", False))
+    executors.WORKER_WARNINGS = "default" if verbose else "ignore"  # workers: -v shows them
     try:
         with signals(), deferred_logs(not verbose) as held, \
                 captured_warnings(verbose, quiet) as wlog:

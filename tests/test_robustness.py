@@ -816,3 +816,74 @@ def test_log_warnings_held_until_the_end(capsys, fail, quiet):
         assert err[0].startswith("error: ") and "locked" in err[0]
     elif not quiet:
         assert "3 of 50" in err[0]
+
+
+_WARN_SCRIPT = textwrap.dedent("""
+    import logging, sys, warnings
+    logging.basicConfig(level=logging.WARNING)  # as foldq's main() does, before any import
+    from foldq import uq
+    from foldq.studies import guard
+
+    def noisy(x):
+        warnings.warn("Ill-conditioned matrix (rcond=1e-19)", RuntimeWarning, stacklevel=1)
+        return x
+
+    class Args:
+        verbose = sys.argv[1] == "-v"
+        quiet = sys.argv[1] == "-q"
+
+    def cmd(args):
+        ev = uq.evaluate(noisy, [{"x": float(i)} for i in range(6)], executor="local:2",
+                         progress=False, model_id="noisy")
+        print(ev.n_ok)
+
+    sys.exit(guard.run_command(cmd, Args()))
+""")
+
+
+@pytest.mark.parametrize("flag", ["-q", "none", "-v"])
+def test_pool_worker_warnings_never_bare_unless_verbose(tmp_path, flag):
+    script = tmp_path / "warn.py"
+    script.write_text(_WARN_SCRIPT)
+    p = subprocess.run([sys.executable, str(script), flag], capture_output=True, text=True,
+                       timeout=120)
+    assert p.returncode == 0 and p.stdout == "6\n", p.stderr
+    if flag == "-v":
+        assert "Ill-conditioned" in p.stderr
+    else:
+        assert p.stderr == ""
+
+
+def test_retry_failed_flag_forgets_stored_failures_before_the_run(capsys, work, monkeypatch):
+    store_path = work / "r.sqlite"
+    st = uq.SQLiteStore(store_path)
+    st.put("m", {"x": 1.0}, output=2.0)
+    st.put("m", {"x": 2.0}, error_type="MemoryError", error_message="transient, stored by an "
+                                                                     "older foldq")
+    st.close()
+    seen = {}
+
+    def fake_run(spec, **kw):
+        seen["stats"] = uq.SQLiteStore(store_path).stats().per_model
+        raise RuntimeError("stop here")
+
+    monkeypatch.setattr(config, "run", fake_run)
+    argv = _study(work, TINY) + ["--store", str(store_path)]
+    assert main(argv) == 1
+    assert seen["stats"] == {"m": (1, 1)}  # without the flag the failure is kept
+    assert main([*argv, "--retry-failed"]) == 1
+    assert seen["stats"] == {"m": (1, 0)}  # forgotten: the study recomputes it
+    capsys.readouterr()
+
+
+def test_yes_passes_the_cost_threshold_but_not_the_caps(capsys, work, monkeypatch):
+    def reached(cfg):
+        raise RuntimeError("reached the study")
+
+    monkeypatch.setattr(uq_fold, "run", reached)
+    big = _study(work, _toml(TINY, {"n_mc = 4": "n_mc = 1000000"})) + ["--store", "none"]
+    assert main(big) == 2 and "--yes" in capsys.readouterr().err
+    assert main([*big, "--yes"]) == 1 and "reached the study" in capsys.readouterr().err
+    capped = _study(work, _toml(TINY, {"n_mc = 4": "n_mc = 2000000"})) + ["--yes"]
+    err = (main(capped), capsys.readouterr().err)
+    assert err[0] == 2 and "design.n_mc: must be <= 1,000,000" in err[1]

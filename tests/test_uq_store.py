@@ -302,3 +302,13 @@ def test_ok_row_with_null_or_non_numeric_output_is_damage(tmp_path, output):
         evaluate(lambda x: x, [{"x": 1.0}], executor="serial", store=st, progress=False,
                  model_id="m@1")
     assert "stored as a success" in _one_line_naming(info, path)
+
+
+def test_forget_failures_deletes_only_failures(store):
+    store.put("m@1", {"x": 1.0}, output=1.0)
+    store.put("m@1", {"x": 2.0}, error_type="FoldSolveError", error_message="no")
+    store.put("m@2", {"x": 2.0}, error_type="MemoryError", error_message="transient")
+    assert store.forget_failures("m@1") == 1
+    assert store.stats().per_model == {"m@1": (1, 0), "m@2": (0, 1)}
+    assert store.forget_failures() == 1
+    assert store.stats().per_model == {"m@1": (1, 0)}

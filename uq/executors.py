@@ -239,7 +239,12 @@ def _watch_parent(parent: int, interval: float) -> None:
             os._exit(1)  # parent gone: do not finish work nobody will collect
 
 
-def _worker_init(interval: float = 0.5) -> None:
+#: Warnings filter action in pool workers (``"default"``; the foldq CLI sets ``"ignore"``
+#: unless ``-v``, so a worker never prints a bare warning under a quiet parent).
+WORKER_WARNINGS = "default"
+
+
+def _worker_init(interval: float = 0.5, warning_action: str = "default") -> None:
     """Initializer of pool workers: die with the parent process.
 
     The parent is the process that started the worker (the study, or the forkserver that
@@ -255,6 +260,7 @@ def _worker_init(interval: float = 0.5) -> None:
     with contextlib.suppress(ValueError, OSError):
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    warnings.simplefilter(warning_action)  # type: ignore[arg-type]
     if parent == 1 or os.getppid() != parent:  # the parent died before prctl took effect
         os._exit(1)
     threading.Thread(target=_watch_parent, args=(parent, interval), daemon=True,
@@ -270,7 +276,8 @@ def process_pool(max_workers: int | None = None) -> cf.ProcessPoolExecutor:
         Number of workers (default ``os.cpu_count()``).
     """
     n = max_workers or os.cpu_count() or 1
-    pool = cf.ProcessPoolExecutor(max_workers=n, initializer=_worker_init)
+    pool = cf.ProcessPoolExecutor(max_workers=n, initializer=_worker_init,
+                                  initargs=(0.5, WORKER_WARNINGS))
     _POOLS.add(pool)
     return pool
 
