@@ -366,7 +366,7 @@ def _with_store(w: Path, kind: str) -> Path:
         path.write_text(GOOD_CSV)
     elif kind == "random":
         path.write_bytes(os.urandom(3000))
-    elif kind == "truncated":
+    elif kind in ("truncated", "garbled"):
         st = uq.SQLiteStore(path)
         for i in range(300):
             st.put("m", {"i": i, "pad": "x" * 300}, output=1.0)
@@ -375,7 +375,12 @@ def _with_store(w: Path, kind: str) -> Path:
         conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")
         conn.execute("PRAGMA journal_mode = DELETE")
         conn.close()
-        path.write_bytes(path.read_bytes()[:20_000])
+        data = path.read_bytes()
+        if kind == "truncated":
+            path.write_bytes(data[:20_000])
+        else:  # garbled pages after the schema page
+            page = int.from_bytes(data[16:18], "big")
+            path.write_bytes(data[: 2 * page] + b"\xa5" * (len(data) - 2 * page))
     elif kind == "foreign":
         _foreign_db(path)
     elif kind == "newer":
@@ -421,6 +426,7 @@ HOSTILE_CASES = [
     ("store-is-csv", _store_case("csv"), "not an SQLite database"),
     ("store-random-bytes", _store_case("random"), "not an SQLite database"),
     ("store-truncated", _store_case("truncated"), "truncated"),
+    ("store-garbled-pages", _store_case("garbled"), "damaged run store"),
     ("store-foreign", _store_case("foreign"), "another application"),
     ("store-newer-schema", _store_case("newer"), "newer"),
     # sizes past caps and the cost threshold
