@@ -273,6 +273,8 @@ def _foldq_study(cfg: Path, *argv: str) -> subprocess.Popen:
 N_POINTS = 4 + 4 * 8 + 11 + 2  # distinct evaluations of TINY (MC, Saltelli, PCE, band)
 
 
+@pytest.mark.slow  # 1-2 min on a loaded 2-core machine (3 tiny studies); the store-level
+# version is tests/test_uq_evaluate.py::test_killed_run_loses_no_finished_evaluation...
 def test_killed_study_resumes_losing_and_repeating_nothing(tmp_path, capsys):
     """SIGKILL mid-run, rerun: every finished evaluation kept, each point computed once."""
     cfg = tmp_path / "tiny.toml"
@@ -437,7 +439,7 @@ HOSTILE_CASES = [
     ("cap-pce-order", lambda w: _study(w, _toml(TINY, {"pce_max_order = 1":
                                                        "pce_max_order = 1000"})),
      "design.pce_max_order: must be <= 20"),
-    ("cap-saltelli", lambda w: _study(w, _toml(TINY, {"saltelli_max_n = 2":
+    ("cap-saltelli", lambda w: _study(w, _toml(TINY, {"saltelli_max_n = 4":
                                                       "saltelli_max_n = 100000000"})),
      "design.saltelli_max_n"),
     ("cost-band", lambda w: _study(w, _toml(TINY, {"band_n = 2": "band_n = 200000"})),
