@@ -1,17 +1,19 @@
 # foldq: `make report` runs the main job, `make test` runs the tests.
-# Both create .venv and install the project with the pinned versions in requirements/lock.txt.
+# Both create .venv and install the project with every version pinned in requirements/lock.txt
+# (the complete default environment); extras have their own locks (lock-dask.txt, bench).
+# After `make`, call the CLI as .venv/bin/foldq (or `. .venv/bin/activate` first).
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: test test-slow report bench bench-uq bench-uq-engine lint clean
+.PHONY: test test-slow test-dask report report-cold bench bench-uq bench-uq-engine lint clean
 
 $(STAMP): pyproject.toml requirements/lock.txt
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -c requirements/lock.txt -r requirements/lock.txt
-	$(PY) -m pip install -q -c requirements/lock.txt -e .
+	$(PY) -m pip install -q -r requirements/lock.txt
+	$(PY) -m pip install -q --no-deps -e .
 	touch $(STAMP)
 
 # one BLAS thread per process: the tests and studies parallelise over processes
@@ -24,8 +26,20 @@ test: $(STAMP)
 test-slow: $(STAMP)
 	$(PY) -m pytest -q -m slow
 
+# the one command that writes the shipped results/ (run store and report cache in .runs/);
+# a warm rerun takes seconds, the first run (empty .runs/) a few minutes
 report: $(STAMP)
-	$(VENV)/bin/foldq report
+	$(VENV)/bin/foldq report --results results --store .runs/foldq.sqlite
+
+# the same from an empty run store and cache: the cold time lands in results/report_timing.json
+report-cold: $(STAMP)
+	rm -rf .runs/foldq.sqlite .runs/report-cache
+	$(VENV)/bin/foldq report --results results --store .runs/foldq.sqlite
+
+# the optional dask executor (its own lock), then its test
+test-dask: $(STAMP)
+	$(PY) -m pip install -q -r requirements/lock-dask.txt
+	$(PY) -m pytest -q tests/test_cli.py -k dask
 
 # model speed + the felupe peer check (felupe is a benchmark extra, not a runtime dependency)
 bench: $(STAMP)

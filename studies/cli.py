@@ -2,7 +2,10 @@
 
 Subcommands: ``angle`` (one fold angle), ``study`` (a study described by a TOML file, see
 :mod:`studies.config`), ``diagnose`` (model discrepancy against a CSV of measured samples),
-``report`` (every study into ``results/``) and ``bench`` (model speed).
+``report`` (every study and one HTML page) and ``bench`` (model speed).
+
+Outputs go where the user asks (relative paths against the working directory); the defaults
+are ``./foldq-results/`` and the run store ``./.foldq-runs/foldq.sqlite`` (:mod:`studies.paths`).
 
 Exit status: 0 success, 1 failure (e.g. the FE solve did not converge, a study crashed),
 2 bad input (command line, config file, data file, output folder). Errors are one line on
@@ -19,20 +22,21 @@ import time
 from pathlib import Path
 from typing import Any
 
+from .paths import default_out, default_store
+
 EXAMPLES = """examples:
   foldq angle --h-gel 0.6 --h-pdms 0.4
   foldq angle --h-gel 0.779 --h-pdms 0.473 --E-gel 11 --json
   foldq study uq_fold_smoke --quiet            # a bundled config (studies/configs/)
   foldq study studies/configs/uq_fold.toml --executor dask:tcp://10.0.0.5:8786
   foldq diagnose studies/data/paper_samples.csv --json
-  foldq diagnose measured.csv --out results/my_campaign --mechanisms swelling_scale
+  foldq diagnose measured.csv --out my_campaign --mechanisms swelling_scale
   foldq report --quiet
   foldq bench --json
 
 exit status: 0 success, 1 failure (e.g. solve did not converge), 2 bad input
 """
 
-ROOT = Path(__file__).resolve().parent.parent
 
 #: Keys of ``foldq diagnose --json`` that programs may rely on (more may be present).
 DIAGNOSE_KEYS = ("n_samples", "baseline", "structure", "candidates", "cause",
@@ -197,7 +201,7 @@ def _cmd_diagnose(args) -> int:
         raise BadInput(f"foldq diagnose: MEASURED: not a file: {args.measured}")
     out = _cli_path(args.out)
     if out is None and not args.json:
-        out = ROOT / "results" / f"discrepancy_{measured.stem}"
+        out = default_out(f"discrepancy_{measured.stem}")
     study: dict[str, Any] = {"kind": "discrepancy", "out": str(out) if out else False,
                              "progress": _progress(args)}
     if args.executor is not None:
@@ -240,7 +244,8 @@ def _cmd_diagnose(args) -> int:
 def _cmd_bench(args) -> int:
     from . import bench_model
 
-    r = bench_model.run(bench_model.BenchConfig(repeats=args.repeats))
+    out = _cli_path(args.out) if args.out else default_out("bench_model.json")
+    r = bench_model.run(bench_model.BenchConfig(repeats=args.repeats, out=out or None))
     d = {k: v for k, v in r.to_dict().items() if not k.startswith("times")}
     if args.json:
         _print_json(d)
@@ -268,7 +273,12 @@ def _cmd_report(args) -> int:
                        "flag out for all")
     sections = _names(args.sections, "--sections") or allowed
     force = allowed if args.force == "all" else _names(args.force, "--force")
-    out = report.run(report.ReportConfig(sections=sections, force=force, quiet=args.quiet,
+    results = _cli_path(args.results) if args.results else default_out("")
+    store = _cli_path(args.store) if args.store else default_store()
+    if results is False:
+        raise BadInput("--results: must be a folder")
+    out = report.run(report.ReportConfig(results=results, store=store or None,
+                                         sections=sections, force=force, quiet=args.quiet,
                                          screenshot=not args.no_screenshot))
     print(f"wrote {out}")
     return 0
@@ -370,7 +380,8 @@ def build_parser() -> argparse.ArgumentParser:
              "optionally angle_sd, hinge_width, theta1_deg, theta2_deg and numeric covariates.\n"
              "Runs the FE model per sample and mechanism (about 1-2 min for 24 samples).\n"
              "Without --json writes summary.json, summary.txt, tables and plots to --out\n"
-             "(default results/discrepancy_<csv stem>/); --json prints one JSON object with\n"
+             "(default ./foldq-results/discrepancy_<csv stem>/); --json prints one JSON object\n"
+             "with "
              f"at least the keys {', '.join(DIAGNOSE_KEYS)}.\n\n"
              "examples:\n  foldq diagnose studies/data/paper_samples.csv\n"
              "  foldq diagnose measured.csv --json > diagnosis.json\n"
@@ -379,7 +390,7 @@ def build_parser() -> argparse.ArgumentParser:
              "\nexit status: 0 ok, 1 failure, 2 bad CSV / option / output folder")
     d.add_argument("measured", metavar="MEASURED", help="CSV of measured samples")
     d.add_argument("--json", action="store_true", help="print the diagnosis as one JSON object")
-    d.add_argument("--out", help="output folder (default results/discrepancy_<stem>/)")
+    d.add_argument("--out", help="output folder (default ./foldq-results/discrepancy_<stem>/)")
     d.add_argument("--mechanisms", help="comma-separated candidate mechanisms (default all)")
     d.add_argument("--grid-points", type=int, help="FE solves per sample and mechanism "
                                                    "(>= 4, default 9)")
@@ -393,7 +404,7 @@ def build_parser() -> argparse.ArgumentParser:
     _safety_flags(d)
     d.set_defaults(func=_cmd_diagnose)
 
-    r = _sub(sub, "report", "run every study and write results/report.html",
+    r = _sub(sub, "report", "run every study and write report.html (default into ./foldq-results/)",
              "examples:\n  foldq report --quiet\n  foldq report --force paper,discrepancy"
              "\n  foldq report --sections uq,bench --no-screenshot")
     r.add_argument("--sections", default=None,
@@ -401,13 +412,16 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--force", default=None,
                    help="comma-separated sections whose cached results are recomputed, or 'all'")
     r.add_argument("--no-screenshot", action="store_true",
-                   help="do not save results/report.png with headless Chromium")
+                   help="do not save report.png with headless Chromium")
+    r.add_argument("--results", help="output folder (default ./foldq-results)")
+    r.add_argument("--store", help="run store (default ./.foldq-runs/foldq.sqlite), or 'none'")
     r.set_defaults(func=_cmd_report)
 
-    b = _sub(sub, "bench", "model speed benchmark (writes results/bench_model.json)",
+    b = _sub(sub, "bench", "model speed benchmark (writes ./foldq-results/bench_model.json)",
              "examples:\n  foldq bench\n  foldq bench --repeats 3 --json")
     b.add_argument("--repeats", type=_positive_int, default=7, help="timed runs of each kind")
     b.add_argument("--json", action="store_true", help="print one JSON object")
+    b.add_argument("--out", help="JSON file (default ./foldq-results/bench_model.json), or 'none'")
     b.set_defaults(func=_cmd_bench)
     return p
 

@@ -1,7 +1,10 @@
 """Study configurations in TOML: load, validate, build the studies' frozen configs, run.
 
 A study file (``studies/configs/*.toml``, read with the stdlib :mod:`tomllib`) has a
-``[study]`` table whose ``kind`` selects the study and the other tables it accepts:
+``[study]`` table whose ``kind`` selects the study and the other tables it accepts. The keys
+of every table and their types are **generated from the study's config dataclass** (field
+names, type hints and ``metadata`` bounds); a value the dataclass rejects is reported with
+its key.
 
 ``[study]`` (every kind)
     ``kind`` (required): ``"uq_fold"``, ``"discrepancy"`` or ``"paper"``; ``seed`` (int >= 0);
@@ -9,85 +12,64 @@ A study file (``studies/configs/*.toml``, read with the stdlib :mod:`tomllib`) h
     ``"dask:<scheduler address>"`` (not for ``paper``; from a file, ``foldq study`` asks for
     ``--allow-remote-executor``); ``store``: run-store SQLite file or
     ``false`` (not for ``paper``); ``out``: output folder or ``false`` (write nothing);
-    ``progress`` (bool, progress bars).
-``uq_fold``: ``[inputs]`` ``set = "printed" | "target"``; ``[design]`` ``n_mc``,
-    ``saltelli_n``, ``saltelli_max_n``, ``saltelli_tol``, ``pce_runs``, ``pce_max_order``,
-    ``band_values``, ``band_n``.
-``discrepancy``: ``[data]`` ``measured`` (CSV), ``angle_sd`` (deg, or ``false`` to estimate);
+    ``progress`` (bool).
+``uq_fold``
+    ``[inputs.<name>]`` one table per uncertain input: ``kind`` (``normal``,
+    ``truncnormal``, ``uniform``, ``lognormal``, ``fitted``) and that distribution's
+    parameters (``mean``, ``sd``, ``low``, ``high``, ``values``, ``method``), optional
+    ``units``; or ``[inputs] set = "printed" | "target"`` for a bundled set (tables then
+    replace single inputs). ``[correlation] pairs = [["h_gel", "h_pdms", 0.5], ...]``.
+    ``[design]``: the size fields of :class:`studies.uq_fold.UQFoldConfig`.
+``discrepancy``
+    ``[data]`` ``measured`` (CSV), ``angle_sd`` (deg, or ``false`` to estimate);
     ``[candidates]`` ``mechanisms``, ``grid_points``; ``[analysis]`` ``n_perm``, ``n_boot``;
     ``[model]`` fixed fold-model parameters (``model.defaults()`` keys).
-``paper``: ``[paper]`` the fields of :class:`studies.paper.PaperConfig` (read from the
-    dataclass, e.g. ``smoke``, ``samples``, ``hinge_widths``, ``path_steps``,
-    ``sweep_points``, ``solid3d``, ``solid3d_nz``), each checked against its default's type;
-    its :class:`studies.calibrate.CalibrationConfig` fields as sub-tables
-    (``[paper.calibration]``: ``names``, ``start``, ``lower``, ``upper``, ``xtol``,
-    ``fixed`` as a table of model parameters).
+``paper``
+    ``[paper]`` the fields of :class:`studies.paper.PaperConfig`, its
+    :class:`studies.calibrate.CalibrationConfig` fields as sub-tables
+    (``[paper.calibration]``).
 
-Relative paths are resolved against the folder of the TOML file; keys left out take the
-study's defaults. Every error is a :class:`ConfigError` (a ``ValueError``) with a one-line
-message naming the file and the key, e.g.
-``uq_fold.toml: study.seed: must be an integer >= 0, got 'abc'``.
+Relative paths (in the file and on the command line) are taken relative to the **working
+directory**; without ``out`` / ``store`` the study writes to ``./foldq-results/<kind>/`` and
+``./.foldq-runs/foldq.sqlite`` (:mod:`studies.paths`). Every error is a
+:class:`ConfigError` (a ``ValueError``) with a one-line message naming the file and the key,
+e.g. ``uq_fold.toml: study.seed: must be an integer >= 0, got 'abc'``.
 """
 
 from __future__ import annotations
 
-import contextlib
 import logging
-import math
-import os
 import tomllib
-from collections.abc import Iterator, Mapping
-from dataclasses import dataclass, field, replace
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from .paths import default_out
+from .config_fields import ConfigError, Ctx, convert, fields_of
+from .paths import CONFIG_DIR, default_out, resolve
+from .runtime import check_writable, open_executor, parse_executor
+
+__all__ = ["ConfigError", "StudySpec", "StudyOutcome", "KINDS", "load", "from_dict", "run",
+           "find_config", "parse_executor", "open_executor", "check_writable"]
 
 log = logging.getLogger(__name__)
 
-ROOT = Path(__file__).resolve().parent.parent
-CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 KINDS = ("uq_fold", "discrepancy", "paper")
-
-#: Tables accepted by each kind, with their keys.
-_STUDY_KEYS = ("kind", "seed", "executor", "store", "out", "progress")
-_TABLES: dict[str, dict[str, tuple[str, ...]]] = {
-    "uq_fold": {
-        "study": _STUDY_KEYS,
-        "inputs": ("set",),
-        "design": ("n_mc", "saltelli_n", "saltelli_max_n", "saltelli_tol", "pce_runs",
-                   "pce_max_order", "band_values", "band_n"),
-    },
-    "discrepancy": {
-        "study": _STUDY_KEYS,
-        "data": ("measured", "angle_sd"),
-        "candidates": ("mechanisms", "grid_points"),
-        "analysis": ("n_perm", "n_boot"),
-        "model": (),  # free keys, checked against the fold model's parameters
-    },
-    "paper": {
-        "study": ("kind", "seed", "out"),
-        "paper": ("<fields of PaperConfig>",),  # replaced by _paper_keys() at validation
-    },
-}
-_CALIBRATION_KEYS = ("names", "start", "lower", "upper", "xtol", "fixed")
-
-
-class ConfigError(ValueError):
-    """Invalid study configuration; the message is one line naming the file and key."""
+_STUDY = ("kind", "seed", "executor", "store", "out", "progress")
+#: TOML key -> DiscrepancyConfig field, per table.
+_DISC_TABLES = {"data": {"measured": "data", "angle_sd": "angle_sd"},
+                "candidates": {"mechanisms": "mechanisms", "grid_points": "grid_points"},
+                "analysis": {"n_perm": "n_perm", "n_boot": "n_boot"}}
 
 
 @dataclass(frozen=True)
 class StudySpec:
-    """A validated study: its kind, the study's frozen config and how to run it.
+    """A validated study: its kind, the study's frozen config and where it writes.
 
     Attributes
     ----------
     kind : str
-        One of :data:`KINDS`.
     config : UQFoldConfig or DiscrepancyConfig or PaperConfig
-        The study's config; ``executor`` holds ``None`` (local pool) or ``"serial"``, a Dask
-        executor is opened by :func:`run` from ``executor``.
     executor : str
         ``"local"``, ``"serial"`` or ``"dask:<address>"``.
     out : Path or None
@@ -103,152 +85,17 @@ class StudySpec:
     source: str = "<dict>"
 
 
-@dataclass
-class _Ctx:
-    """Validation context: the file name, the folder for relative paths, key labels."""
-
-    source: str
-    base: Path
-    labels: Mapping[str, str] = field(default_factory=dict)
-
-    def name(self, key: str) -> str:
-        cut = min((i for i in (key.find("["), key.find(":")) if i >= 0), default=len(key))
-        return self.labels.get(key[:cut], key[:cut]) + key[cut:]
-
-    def error(self, key: str, msg: str) -> ConfigError:
-        return ConfigError(f"{self.source}: {self.name(key)}: {msg}")
-
-
-# ---------------------------------------------------------------------- scalar validators
-def _is_int(v: Any) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
-
-
-def _int(ctx: _Ctx, key: str, v: Any, lo: int = 0) -> int:
-    if not _is_int(v) or v < lo:
-        raise ctx.error(key, f"must be an integer >= {lo}, got {v!r}")
-    return int(v)
-
-
-def _float(ctx: _Ctx, key: str, v: Any, lo: float | None = None, hi: float | None = None,
-           lo_open: bool = False) -> float:
-    ok = (_is_int(v) or isinstance(v, float)) and math.isfinite(v)
-    if ok and lo is not None:
-        ok = v > lo if lo_open else v >= lo
-    if ok and hi is not None:
-        ok = v <= hi
-    if not ok:
-        rng = ""
-        if lo is not None:
-            rng += f" {'>' if lo_open else '>='} {lo:g}"
-        if hi is not None:
-            rng += f"{' and' if lo is not None else ''} <= {hi:g}"
-        raise ctx.error(key, f"must be a finite number{rng}, got {v!r}")
-    return float(v)
-
-
-def _bool(ctx: _Ctx, key: str, v: Any) -> bool:
-    if not isinstance(v, bool):
-        raise ctx.error(key, f"must be true or false, got {v!r}")
-    return v
-
-
-def _choice(ctx: _Ctx, key: str, v: Any, allowed: tuple[str, ...]) -> str:
-    if not isinstance(v, str) or v not in allowed:
-        raise ctx.error(key, f"must be one of {list(allowed)}, got {v!r}")
-    return v
-
-
-def _list(ctx: _Ctx, key: str, v: Any, item, min_len: int = 0) -> tuple:
-    if not isinstance(v, list) or len(v) < min_len:
-        raise ctx.error(key, f"must be a list of at least {min_len} value(s), got {v!r}")
-    return tuple(item(ctx, f"{key}[{i}]", x) for i, x in enumerate(v))
-
-
-def _path(ctx: _Ctx, key: str, v: Any) -> Path | None:
-    """A path (relative to ``ctx.base``) or ``false`` for none."""
-    if v is False:
-        return None
-    if not isinstance(v, str) or not v.strip():
-        raise ctx.error(key, f"must be a path (string) or false, got {v!r}")
-    p = Path(v).expanduser()
-    return p if p.is_absolute() else (ctx.base / p).resolve()
-
-
-def parse_executor(value: Any, key: str = "executor", source: str = "foldq") -> str:
-    """Check an executor spec (:func:`foldq.uq.executors.parse_executor`): ``"local"``,
-    ``"local:<n>"``, ``"serial"`` or ``"dask:<address>"``.
-
-    Returns the canonical spec text (a dask address gets its ``tcp://`` scheme); raises
-    :class:`ConfigError` naming ``key`` otherwise.
-    """
-    from foldq.uq.executors import parse_executor as parse
-
-    ctx = _Ctx(source, ROOT)
-    if not isinstance(value, str):
-        raise ctx.error(key, "must be 'local', 'local:<n>', 'serial' or "
-                             f"'dask:<scheduler address>', got {value!r}")
-    try:
-        return str(parse(value, key))
-    except ValueError as exc:
-        raise ctx.error(key, str(exc).removeprefix(f"{key}: ")) from None
-
-
-def check_writable(path: Path | None, key: str, source: str = "foldq") -> None:
-    """Fail early (ConfigError naming ``key``) if folder ``path`` cannot be created/written.
-
-    Side-effect free: walks up to the first existing ancestor, which must be a writable
-    folder (so a path under a regular file is rejected).
-    """
-    if path is None:
-        return
-    ctx = _Ctx(source, ROOT)
-    p = Path(path)
-    if p.exists() and not p.is_dir():
-        raise ctx.error(key, f"{p} exists and is not a folder")
-    anc = p
-    while not anc.exists():
-        anc = anc.parent
-    if not anc.is_dir():
-        raise ctx.error(key, f"cannot create {p}: {anc} is not a folder")
-    if not os.access(anc, os.W_OK | os.X_OK):
-        raise ctx.error(key, f"cannot write in {anc} (permission denied)")
-
-
-@contextlib.contextmanager
-def open_executor(spec: str) -> Iterator[Any]:
-    """The executor object of a spec for :func:`uq.evaluate`, closed on exit.
-
-    ``"local"`` gives None (a process pool per evaluation), ``"serial"`` and ``"local:<n>"``
-    the spec itself, ``"dask:<address>"`` a ``distributed.Client`` (with a warning that the
-    scheduler must be trusted), see :mod:`foldq.uq.executors`.
-    """
-    from foldq.uq import executors
-
-    spec = parse_executor(spec)
-    if not spec.startswith("dask:"):
-        yield None if spec == "local" else spec
-        return
-    stack = contextlib.ExitStack()
-    try:  # only the connection's errors are the config's (the study's own propagate)
-        client = stack.enter_context(executors.open_executor(spec, "executor"))
-    except ValueError as exc:
-        raise ConfigError(" ".join(str(exc).split())) from exc
-    with stack:
-        yield client
-
-
 # ---------------------------------------------------------------------- loading
-def find_config(name: str | os.PathLike[str]) -> Path:
-    """The config file ``name``: as given, else under ``studies/`` or ``studies/configs/``.
+def find_config(name: str | Path) -> Path:
+    """The config file ``name``: as given, else a bundled one in ``studies/configs/``.
 
-    ``foldq study uq_fold_smoke`` and ``foldq study configs/uq_fold_smoke.toml`` both find
-    the bundled file.
+    ``foldq study uq_fold_smoke`` and ``foldq study configs/uq_fold_smoke.toml`` both find the
+    bundled file.
     """
     p = Path(name).expanduser()
     candidates = [p]
     if not p.is_absolute():
-        candidates += [ROOT / "studies" / p, CONFIG_DIR / p, CONFIG_DIR / p.name]
+        candidates += [CONFIG_DIR / p.name]
         if p.suffix != ".toml":
             candidates += [CONFIG_DIR / f"{p.name}.toml"]
     for c in candidates:
@@ -259,23 +106,18 @@ def find_config(name: str | os.PathLike[str]) -> Path:
     raise ConfigError(f"{name}: file not found (also looked in {CONFIG_DIR})")
 
 
-def load(path: str | os.PathLike[str], overrides: Mapping[str, Any] | None = None,
+def load(path: str | Path, overrides: Mapping[str, Any] | None = None,
          labels: Mapping[str, str] | None = None) -> StudySpec:
     """Read and validate a study TOML file.
 
     Parameters
     ----------
     path : path-like
-        The TOML file (see :func:`find_config` for the lookup).
+        The TOML file (see :func:`find_config`).
     overrides : mapping, optional
-        Values replacing keys of the file, by dotted key (``{"study.out": "/tmp/x"}``);
-        relative paths in them are taken as given (relative to the working directory).
+        Values replacing keys of the file, by dotted key (``{"study.out": "/tmp/x"}``).
     labels : mapping, optional
         Names used in messages instead of dotted keys (``{"study.out": "--out"}``).
-
-    Returns
-    -------
-    StudySpec
 
     Raises
     ------
@@ -285,114 +127,235 @@ def load(path: str | os.PathLike[str], overrides: Mapping[str, Any] | None = Non
     """
     p = find_config(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{p.name}: cannot read: {exc}") from exc
-    try:
-        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p.name}: malformed TOML: {exc}") from exc
     except RecursionError:
         raise ConfigError(f"{p.name}: malformed TOML: arrays or tables nested too deeply "
                           "to read") from None
-    data = _apply_overrides(data, overrides or {})
-    return from_dict(data, base=p.parent, source=p.name, labels=labels)
-
-
-def _apply_overrides(data: dict, overrides: Mapping[str, Any]) -> dict:
     data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
-    for dotted, value in overrides.items():
+    for dotted, value in (overrides or {}).items():
         table, key = dotted.split(".", 1)
         if value is None:
             continue
-        if isinstance(value, Path):
-            value = str(value.resolve())
-        data.setdefault(table, {})
-        if not isinstance(data[table], dict):
+        if not isinstance(data.get(table), dict):
             data[table] = {}
-        data[table][key] = value
-    return data
+        data[table][key] = str(value.resolve()) if isinstance(value, Path) else value
+    return from_dict(data, source=p.name, labels=labels)
 
 
 def from_dict(data: Mapping[str, Any], base: Path | None = None, source: str = "<dict>",
               labels: Mapping[str, str] | None = None) -> StudySpec:
-    """Validate parsed TOML content (see the module docstring) into a :class:`StudySpec`."""
-    ctx = _Ctx(source, Path(base) if base is not None else Path.cwd(), labels or {})
+    """Validate parsed TOML content into a :class:`StudySpec` (relative paths against
+    ``base``, default the working directory)."""
+    ctx = Ctx(source, Path(base) if base is not None else Path.cwd(), labels or {})
     study = data.get("study")
     if not isinstance(study, dict):
         raise ctx.error("study", "missing [study] table (with kind = "
                                  f"{' | '.join(repr(k) for k in KINDS)})")
     if "kind" not in study:
         raise ctx.error("study.kind", f"missing; must be one of {list(KINDS)}")
-    kind = _choice(ctx, "study.kind", study["kind"], KINDS)
-    tables = dict(_TABLES[kind])
-    if kind == "paper":
-        tables["paper"] = _paper_keys()
+    kind = study["kind"]
+    if kind not in KINDS:
+        raise ctx.error("study.kind", f"must be one of {list(KINDS)}, got {kind!r}")
+    allowed = {"uq_fold": ("study", "inputs", "correlation", "design"),
+               "discrepancy": ("study", *_DISC_TABLES, "model"),
+               "paper": ("study", "paper")}[kind]
     for t, v in data.items():
-        if t not in tables:
-            raise ctx.error(t, f"unknown table for kind {kind!r}; allowed: {sorted(tables)}")
+        if t not in allowed:
+            raise ctx.error(t, f"unknown table for kind {kind!r}; allowed: {sorted(allowed)}")
         if not isinstance(v, dict):
             raise ctx.error(t, f"must be a table, got {v!r}")
-        if tables[t]:
-            for k in v:
-                if k not in tables[t]:
-                    raise ctx.error(f"{t}.{k}", f"unknown key; allowed: {sorted(tables[t])}")
-    return {"uq_fold": _uq_fold, "discrepancy": _discrepancy, "paper": _paper}[kind](
-        ctx, {t: dict(data.get(t, {})) for t in tables}
-    )
+    keys = _STUDY if kind != "paper" else ("kind", "seed", "out")
+    _known(ctx, "study", study, keys)
+    build = {"uq_fold": _uq_fold, "discrepancy": _discrepancy, "paper": _paper}[kind]
+    return build(ctx, {t: dict(data.get(t, {})) for t in allowed})
 
 
-def _common(ctx: _Ctx, st: dict, default_out: Path | None) -> dict:
-    out: dict[str, Any] = {}
+def _known(ctx: Ctx, table: str, values: Mapping, allowed) -> None:
+    for k in values:
+        if k not in allowed:
+            raise ctx.error(f"{table}.{k}", f"unknown key; allowed: {sorted(allowed)}")
+
+
+def _path(ctx: Ctx, key: str, v: Any) -> Path | None:
+    """A path (relative to ``ctx.base``) or ``false`` for none."""
+    if v is False:
+        return None
+    if not isinstance(v, str) or not v.strip():
+        raise ctx.error(key, f"must be a path (string) or false, got {v!r}")
+    return resolve(v, ctx.base)
+
+
+def _common(ctx: Ctx, st: dict, kind: str, cls) -> tuple[dict, str, Path | None]:
+    """``[study]``: config keywords (seed, store, progress), executor spec, out folder."""
+    kw: dict[str, Any] = {}
+    hints = fields_of(cls)
     if "seed" in st:
-        out["seed"] = _int(ctx, "study.seed", st["seed"])
-    out["executor"] = (parse_executor(st["executor"], ctx.name("study.executor"), ctx.source)
-                       if "executor" in st else "local")
-    if "store" in st:
-        out["store"] = _path(ctx, "study.store", st["store"])
-    out["out"] = _path(ctx, "study.out", st["out"]) if "out" in st else default_out
+        kw["seed"] = convert(ctx, "study.seed", st["seed"], hints["seed"])
     if "progress" in st:
-        out["progress"] = _bool(ctx, "study.progress", st["progress"])
-    return out
+        kw["progress"] = convert(ctx, "study.progress", st["progress"], hints["progress"])
+    if "store" in st:
+        kw["store"] = _path(ctx, "study.store", st["store"])
+    executor = (parse_executor(st["executor"], ctx.name("study.executor"), ctx.source)
+                if "executor" in st else "local")
+    out = _path(ctx, "study.out", st["out"]) if "out" in st else default_out(kind)
+    return kw, executor, out
 
 
-def _uq_fold(ctx: _Ctx, t: dict) -> StudySpec:
+def _construct(ctx: Ctx, table: str, cls, kw: dict, keymap: Mapping[str, str]):
+    """``cls(**kw)``; a ValueError of the dataclass becomes a ConfigError naming the key."""
+    try:
+        return cls(**kw)
+    except (ValueError, TypeError) as exc:
+        msg = " ".join(str(exc).split())
+        for key, fname in keymap.items():
+            if msg.startswith(fname) or f" {fname} " in f" {msg} ":
+                raise ctx.error(key, msg) from None
+        raise ctx.error(table, msg) from None
+
+
+# ---------------------------------------------------------------------- kinds
+def _uq_fold(ctx: Ctx, t: dict) -> StudySpec:
     from . import uq_fold
 
-    c = _common(ctx, t["study"], uq_fold.RESULTS)
-    kw: dict[str, Any] = {k: c[k] for k in ("seed", "store", "progress") if k in c}
-    kw["out"] = c["out"]
-    kw["executor"] = "serial" if c["executor"] == "serial" else None
-    if "set" in t["inputs"]:
-        kw["inputs"] = _choice(ctx, "inputs.set", t["inputs"]["set"], ("printed", "target"))
-    d = t["design"]
-    ints = {"n_mc": 2, "saltelli_n": 2, "saltelli_max_n": 2, "pce_runs": 2, "pce_max_order": 1,
-            "band_n": 2}
-    for k, lo in ints.items():
-        if k in d:
-            kw[k] = _int(ctx, f"design.{k}", d[k], lo)
-    if "saltelli_tol" in d:
-        kw["saltelli_tol"] = _float(ctx, "design.saltelli_tol", d["saltelli_tol"], 0.0,
-                                    lo_open=True)
-    if "band_values" in d:
-        kw["band_values"] = _list(
-            ctx, "design.band_values", d["band_values"],
-            lambda c_, k_, x: _float(c_, k_, x, 0.0, lo_open=True), min_len=1)
-    cfg = uq_fold.UQFoldConfig(**kw)
-    # uq.pce fits order 1 (1 + 6 terms) only with oversampling x that many runs
+    cls = uq_fold.UQFoldConfig
+    kw, executor, out = _common(ctx, t["study"], "uq_fold", cls)
+    kw["executor"] = "serial" if executor == "serial" else None
+    hints = fields_of(cls)
+    design = [n for n in hints if n not in ("inputs", "correlation", "seed", "executor",
+                                            "store", "progress")]
+    _known(ctx, "design", t["design"], design)
+    for k, v in t["design"].items():
+        kw[k] = convert(ctx, f"design.{k}", v, hints[k])
+    kw["inputs"] = _inputs(ctx, t["inputs"])
+    if t["correlation"]:
+        _known(ctx, "correlation", t["correlation"], ("pairs",))
+        kw["correlation"] = _pairs(ctx, t["correlation"].get("pairs", []))
+    keymap = {f"design.{k}": k for k in design} | {"correlation.pairs": "correlation",
+                                                   "inputs": "inputs"}
+    cfg = _construct(ctx, "design", cls, kw, keymap)
+    try:
+        uq_fold.problem(cfg.inputs, cfg.correlation)
+    except ValueError as exc:
+        raise ctx.error("inputs", " ".join(str(exc).split())) from None
+    return StudySpec("uq_fold", cfg, executor, out, ctx.source)
+
+
+def _inputs(ctx: Ctx, table: dict) -> tuple:
+    """``[inputs]``: a preset ``set`` and/or one ``[inputs.<name>]`` table per input."""
     import inspect
 
-    from foldq import uq
+    from foldq.uq.problem import DISTRIBUTIONS
 
-    over = inspect.signature(uq.pce).parameters["oversampling"].default
-    need = math.ceil(over * 7)
-    if cfg.pce_runs < need:
-        raise ctx.error("design.pce_runs", f"must be >= {need} (a PCE of order 1 in 6 inputs "
-                                           f"needs {over:g} x 7 runs), got {cfg.pce_runs}")
-    return StudySpec("uq_fold", cfg, c["executor"], cfg.out, ctx.source)
+    from . import uq_fold
+
+    preset = table.get("set", "printed" if not any(isinstance(v, dict)
+                                                   for v in table.values()) else None)
+    if preset is not None and preset not in ("printed", "target"):
+        raise ctx.error("inputs.set", f"must be one of ['printed', 'target'], got {preset!r}")
+    specs = {s.name: s for s in uq_fold.preset_inputs(preset)} if preset else {}
+    for name, tab in table.items():
+        if name == "set":
+            continue
+        key = f"inputs.{name}"
+        if not isinstance(tab, dict):
+            raise ctx.error(key, f"must be a table (kind = ..., parameters) or 'set', got "
+                                 f"{tab!r}")
+        if not name.isidentifier():
+            raise ctx.error(key, "input name must be a fold-model parameter name")
+        kind = tab.get("kind")
+        if kind not in DISTRIBUTIONS:
+            raise ctx.error(f"{key}.kind", f"must be one of {sorted(DISTRIBUTIONS)}, got "
+                                           f"{kind!r}")
+        sig = inspect.signature(DISTRIBUTIONS[kind]).parameters
+        allowed = ("kind", "units", *sig)
+        _known(ctx, key, tab, allowed)
+        missing = [p for p, par in sig.items() if par.default is inspect.Parameter.empty
+                   and p not in tab]
+        if missing:
+            raise ctx.error(f"{key}.{missing[0]}", f"missing (required for kind {kind!r})")
+        params = {p: _param(ctx, f"{key}.{p}", tab[p]) for p in sig if p in tab}
+        if params.get("mean") == "default":  # the fold model's default value
+            from foldq import model
+
+            if name not in model.defaults():
+                raise ctx.error(f"{key}.mean", f"'default' needs a fold-model parameter, "
+                                               f"{name!r} is none")
+            params["mean"] = float(model.defaults()[name])
+        spec = uq_fold.InputSpec.of(name, kind, str(tab.get("units", "")), **params)
+        try:
+            spec.to_input()
+        except ValueError as exc:
+            msg = " ".join(str(exc).split())
+            bad = [p for p in params if f" {p} must" in msg or f" {p} " in f" {msg} "]
+            raise ctx.error(f"{key}.{bad[0]}" if bad else key, msg) from None
+        specs[name] = spec
+    return tuple(specs.values())
 
 
-def check_model_params(ctx: _Ctx, key: str, params: Mapping[str, Any]) -> None:
+def _param(ctx: Ctx, key: str, v: Any) -> Any:
+    if isinstance(v, str):
+        return v
+    if isinstance(v, list):
+        return tuple(_param(ctx, f"{key}[{i}]", x) for i, x in enumerate(v))
+    return convert(ctx, key, v, float)
+
+
+def _pairs(ctx: Ctx, v: Any) -> tuple:
+    if not isinstance(v, list):
+        raise ctx.error("correlation.pairs", f"must be a list of [name, name, r], got {v!r}")
+    out = []
+    for i, p in enumerate(v):
+        key = f"correlation.pairs[{i}]"
+        if not (isinstance(p, list) and len(p) == 3 and all(isinstance(x, str) for x in p[:2])):
+            raise ctx.error(key, f"must be [input name, input name, r], got {p!r}")
+        out.append((p[0], p[1], convert(ctx, f"{key}[2]", p[2], float)))
+    return tuple(out)
+
+
+def _discrepancy(ctx: Ctx, t: dict) -> StudySpec:
+    from . import discrepancy
+
+    cls = discrepancy.DiscrepancyConfig
+    kw, executor, out = _common(ctx, t["study"], "discrepancy", cls)
+    kw["executor"] = "serial" if executor == "serial" else None
+    hints = fields_of(cls)
+    keymap = {}
+    for table, keys in _DISC_TABLES.items():
+        _known(ctx, table, t[table], keys)
+        for k, v in t[table].items():
+            fname, key = keys[k], f"{table}.{k}"
+            keymap[key] = fname
+            if fname == "data":
+                kw["data"] = _path(ctx, key, v)
+                if kw["data"] is None:
+                    raise ctx.error(key, "must be a CSV file, got false")
+            elif fname == "angle_sd" and v is False:
+                kw["angle_sd"] = None
+            else:
+                kw[fname] = convert(ctx, key, v, hints[fname])
+    data = kw.get("data", discrepancy.PAPER_DATA)
+    if not Path(data).is_file():
+        raise ctx.error("data.measured", f"file not found: {data}")
+    if t["model"]:
+        _check_model(ctx, "model", t["model"])
+        kw["model_fixed"] = dict(t["model"])
+    _check_samples(ctx, data, kw.get("model_fixed", {}))
+    if "mechanisms" in kw:  # name the first bad entry
+        from foldq.model.mechanisms import MECHANISMS
+
+        for i, m in enumerate(kw["mechanisms"]):
+            if m not in MECHANISMS:
+                raise ctx.error(f"candidates.mechanisms[{i}]", f"must be one of "
+                                f"{sorted(MECHANISMS)}, got {m!r}")
+    cfg = _construct(ctx, "candidates", cls, kw, keymap)
+    return StudySpec("discrepancy", cfg, executor, out, ctx.source)
+
+
+def _check_model(ctx: Ctx, key: str, params: Mapping[str, Any]) -> None:
     """Validate fold-model keywords (names and values) without solving."""
     from foldq import model
 
@@ -402,130 +365,75 @@ def check_model_params(ctx: _Ctx, key: str, params: Mapping[str, Any]) -> None:
         raise ctx.error(key, str(exc)) from None
 
 
-def _discrepancy(ctx: _Ctx, t: dict) -> StudySpec:
-    from foldq.model.mechanisms import MECHANISMS
+def _check_samples(ctx: Ctx, data: Path, fixed: dict) -> None:
+    """Every measured sample must be a valid model input."""
     from foldq.uq import discrepancy as disc
 
     from . import discrepancy
 
-    c = _common(ctx, t["study"], discrepancy.RESULTS)
-    kw: dict[str, Any] = {k: c[k] for k in ("seed", "store", "progress") if k in c}
-    kw["out"] = c["out"]
-    kw["executor"] = "serial" if c["executor"] == "serial" else None
-    dt = t["data"]
-    if "measured" in dt:
-        kw["data"] = _path(ctx, "data.measured", dt["measured"])
-        if kw["data"] is None:
-            raise ctx.error("data.measured", "must be a CSV file, got false")
-    data = kw.get("data", discrepancy.PAPER_DATA)
-    if not Path(data).is_file():
-        raise ctx.error("data.measured", f"file not found: {data}")
     try:
         df = disc.read_measurements(data)
     except ValueError as exc:
         raise ctx.error("data.measured", str(exc).replace("\n", " ")) from None
-    if "angle_sd" in dt:
-        kw["angle_sd"] = (None if dt["angle_sd"] is False else
-                          _float(ctx, "data.angle_sd", dt["angle_sd"], 0.0, lo_open=True))
-    ca = t["candidates"]
-    if "mechanisms" in ca:
-        kw["mechanisms"] = _list(
-            ctx, "candidates.mechanisms", ca["mechanisms"],
-            lambda c_, k_, x: _choice(c_, k_, x, tuple(MECHANISMS)), min_len=1)
-    if "grid_points" in ca:
-        kw["grid_points"] = _int(ctx, "candidates.grid_points", ca["grid_points"], 4)
-    an = t["analysis"]
-    for k in ("n_perm", "n_boot"):
-        if k in an:
-            kw[k] = _int(ctx, f"analysis.{k}", an[k], 1)
-    fixed = t["model"]
-    if fixed:
-        check_model_params(ctx, "model", fixed)
-        kw["model_fixed"] = dict(fixed)
-    # every sample must be a valid model input
     for i, row in df.iterrows():
-        s = {**kw.get("model_fixed", {}),
-             **{k: float(row[k]) for k in discrepancy.SAMPLE_KEYS if k in df.columns}}
-        check_model_params(
-            ctx, f"data.measured: {Path(data).name}: data row {i + 1}, sample {row['sample']!r}",
-            s)
-    cfg = discrepancy.DiscrepancyConfig(**kw)
-    return StudySpec("discrepancy", cfg, c["executor"], cfg.out, ctx.source)
+        s = {**fixed, **{k: float(row[k]) for k in discrepancy.SAMPLE_KEYS if k in df.columns}}
+        _check_model(ctx, f"data.measured: {Path(data).name}: data row {i + 1}, sample "
+                          f"{row['sample']!r}", s)
 
 
-def _paper_keys() -> tuple[str, ...]:
-    import dataclasses
-
+def _paper(ctx: Ctx, t: dict) -> StudySpec:
     from . import paper
+    from .calibrate import CalibrationConfig
 
-    return tuple(f.name for f in dataclasses.fields(paper.PaperConfig) if f.name != "seed")
-
-
-def _like(ctx: _Ctx, key: str, v: Any, default: Any) -> Any:
-    """Validate ``v`` against the type of a default value (bool, int, float, tuples)."""
-    if isinstance(default, bool):
-        return _bool(ctx, key, v)
-    if isinstance(default, int):
-        return _int(ctx, key, v, 1)
-    if isinstance(default, float):
-        return _float(ctx, key, v, 0.0, lo_open=True)
-    if isinstance(default, tuple):
-        first = default[0] if default else 0.0
-        return _list(ctx, key, v, lambda c_, k_, x: _like(c_, k_, x, first))
-    if isinstance(default, str):
-        if not isinstance(v, str):
-            raise ctx.error(key, f"must be a string, got {v!r}")
-        return v
-    raise ctx.error(key, "cannot be set from a config file")
+    cls = paper.PaperConfig
+    kw, _, out = _common(ctx, t["study"], "paper", cls)
+    hints = fields_of(cls)
+    allowed = [n for n in hints if n != "seed"]
+    _known(ctx, "paper", t["paper"], allowed)
+    for k, v in t["paper"].items():
+        if hints[k] is CalibrationConfig:
+            kw[k] = _sub_dataclass(ctx, f"paper.{k}", v, getattr(cls(), k))
+        else:
+            kw[k] = convert(ctx, f"paper.{k}", v, hints[k])
+    cfg = _construct(ctx, "paper", cls, kw, {f"paper.{k}": k for k in allowed})
+    return StudySpec("paper", cfg, "serial", out, ctx.source)
 
 
-def _calibration(ctx: _Ctx, key: str, cal: Any, default: Any) -> Any:
-    if not isinstance(cal, dict):
-        raise ctx.error(key, f"must be a table, got {cal!r}")
-    ckw: dict[str, Any] = {}
-    for k, v in cal.items():
-        if k not in _CALIBRATION_KEYS:
-            raise ctx.error(f"{key}.{k}", f"unknown key; allowed: {sorted(_CALIBRATION_KEYS)}")
+def _sub_dataclass(ctx: Ctx, key: str, table: Any, default: Any) -> Any:
+    """A nested config dataclass from a sub-table (fields generated from its hints)."""
+    if not isinstance(table, dict):
+        raise ctx.error(key, f"must be a table, got {table!r}")
+    hints = fields_of(type(default))
+    _known(ctx, key, table, hints)
+    kw: dict[str, Any] = {}
+    for k, v in table.items():
         if k == "fixed":
             if not isinstance(v, dict):
                 raise ctx.error(f"{key}.fixed", f"must be a table of model parameters, got {v!r}")
-            check_model_params(ctx, f"{key}.fixed", v)
-            ckw[k] = tuple(v.items())
-        elif k == "names":
-            ckw[k] = _list(ctx, f"{key}.names", v, lambda c_, k_, x: _choice(
-                c_, k_, x, ("hinge_width", "swelling_strain", "E_gel")), 1)
-        elif k == "xtol":
-            ckw[k] = _float(ctx, f"{key}.xtol", v, 0.0, lo_open=True)
+            _check_model(ctx, f"{key}.fixed", v)
+            kw[k] = tuple(v.items())
         else:
-            ckw[k] = _list(ctx, f"{key}.{k}", v, _float, 1)
+            kw[k] = convert(ctx, f"{key}.{k}", v, hints[k])
     try:
-        return replace(default, **ckw)
+        return replace(default, **kw)
     except ValueError as exc:
         raise ctx.error(key, str(exc)) from None
 
 
-def _paper(ctx: _Ctx, t: dict) -> StudySpec:
-    from . import paper
-    from .calibrate import CalibrationConfig
-
-    c = _common(ctx, t["study"], default_out("paper"))
-    kw: dict[str, Any] = {"seed": c["seed"]} if "seed" in c else {}
-    defaults = paper.PaperConfig()
-    for k, v in t["paper"].items():
-        default = getattr(defaults, k)
-        if isinstance(default, CalibrationConfig):
-            kw[k] = _calibration(ctx, f"paper.{k}", v, default)
-        else:
-            kw[k] = _like(ctx, f"paper.{k}", v, default)
-    try:
-        cfg = paper.PaperConfig(**kw)
-    except ValueError as exc:
-        raise ctx.error("paper", str(exc)) from None
-    return StudySpec("paper", cfg, "serial", c["out"], ctx.source)
-
-
 # ---------------------------------------------------------------------- running
+@dataclass(frozen=True)
+class StudyOutcome:
+    """What :func:`run` returns: the study's result object and its JSON summary."""
+
+    kind: str
+    result: Any
+    summary: dict
+    out: Path | None
+
+
 def _check_budget(spec: StudySpec, allow_large: bool, labels: Mapping[str, str] | None) -> None:
+    import contextlib
+
     from . import budget
 
     rows = None
@@ -543,25 +451,15 @@ def _check_budget(spec: StudySpec, allow_large: bool, labels: Mapping[str, str] 
         log.info("%s: %s", spec.source, est.text())
 
 
-@dataclass(frozen=True)
-class StudyOutcome:
-    """What :func:`run` returns: the study's result object and its JSON summary."""
-
-    kind: str
-    result: Any
-    summary: dict
-    out: Path | None
-
-
 def run(spec: StudySpec, progress: bool | None = None, allow_large: bool = False,
         labels: Mapping[str, str] | None = None) -> StudyOutcome:
-    """Run a validated study (opening and closing its executor) and write its outputs.
+    """Run a validated study (opening and closing its executor), then write its outputs.
 
     Parameters
     ----------
     spec : StudySpec
     progress : bool, optional
-        Override the config's progress bars (``False`` for ``--quiet``).
+        Override the config's progress output (``False`` for ``--quiet``).
     allow_large : bool
         Run a study estimated past :data:`studies.budget.MAX_HOURS` (``--yes``); hard caps
         on design sizes apply regardless (:mod:`studies.budget`).
@@ -573,31 +471,30 @@ def run(spec: StudySpec, progress: bool | None = None, allow_large: bool = False
     cfg = spec.config
     if progress is not None and hasattr(cfg, "progress"):
         cfg = replace(cfg, progress=progress)
+    store = getattr(cfg, "store", None)
+    if store is not None:
+        check_writable(Path(store).parent, "study.store", spec.source)
+    if spec.kind == "paper":
+        from . import paper
+
+        res = paper.run(cfg)
+        if spec.out is not None:
+            paper.write(res, spec.out)
+        return StudyOutcome("paper", res, res.to_dict(), spec.out)
     if spec.kind == "uq_fold":
-        from . import uq_fold
+        from . import uq_fold as study
+    else:
+        from . import discrepancy as study
 
-        if cfg.store is not None:
-            check_writable(Path(cfg.store).parent, "study.store", spec.source)
-        with open_executor(spec.executor) as ex:
-            if ex is None or isinstance(ex, str):
-                res = uq_fold.run(replace(cfg, executor=ex))
-            else:  # a client object: keep it out of the written config (asdict deep-copies)
-                res = uq_fold.run(replace(cfg, executor=ex, out=None))
-                res = replace(res, config=replace(cfg, executor=spec.executor))
-                if cfg.out is not None:
-                    uq_fold.write(res, Path(cfg.out))
-        return StudyOutcome("uq_fold", res, res.summary(), cfg.out)
-    if spec.kind == "discrepancy":
-        from . import discrepancy
-
-        if cfg.store is not None:
-            check_writable(Path(cfg.store).parent, "study.store", spec.source)
-        with open_executor(spec.executor) as ex:
-            res = discrepancy.run(replace(cfg, executor=ex))
-        return StudyOutcome("discrepancy", res, res.to_dict(), cfg.out)
-    from . import paper
-
-    res = paper.run(cfg)
+        cfg = replace(cfg, out=None)  # written below, by write()
+    with open_executor(spec.executor) as ex:
+        res = study.run(replace(cfg, executor=ex))
+    if not isinstance(ex, str | None):  # keep the client object out of the written config
+        res = replace(res, config=replace(res.config, executor=spec.executor))
+        if isinstance(getattr(res, "provenance", None), dict):
+            res.provenance.setdefault("config", {})["executor"] = spec.executor
     if spec.out is not None:
-        paper.write(res, spec.out)
-    return StudyOutcome("paper", res, res.to_dict(), spec.out)
+        study.write(res, spec.out)
+    summary = res.summary() if spec.kind == "uq_fold" else res.to_dict()
+    return StudyOutcome(spec.kind, res, summary, spec.out)
+

@@ -30,6 +30,7 @@ Run ``python -m studies.paper`` for the full study; it writes ``results/paper/``
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import dataclasses
 import json
 import logging
@@ -40,7 +41,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 from foldq.model import FoldModel, FoldSolveError, defaults, model_version
-from foldq.model.materials import ALPHA_TABLE, ALPHA_TABLE_T, SWELLING_READINGS, free_swelling_curve
+from foldq.model.materials import ALPHA_TABLE, ALPHA_TABLE_T, SWELLING_READINGS
 from foldq.model.materials import swelling_strain as reading_strain
 from foldq.model.path import CoolingPath, PathModel
 
@@ -51,13 +52,23 @@ from .data import (
     E_GEL_HOT,
     PAPER,
     SAMPLES,
-    T_MEASURED,
     TARGET,
     THETA_A,
     THETA_A_READING,
     THETA_A_READINGS,
 )
 from .io import jsonable
+from .paper_tables import (
+    BAR,
+    PaperResult,
+    bar_table,
+    solid3d_row,
+    summary_rows,
+    sweeps_table,
+    swelling_tables,
+    table2,
+    theta_a_table,
+)
 from .paths import default_out
 from .provenance import provenance
 
@@ -83,8 +94,6 @@ log = logging.getLogger(__name__)
 E_COLD = E_GEL_COLD
 E_HOT = E_GEL_HOT
 
-#: The bar: tolerance of each row family (deg for angles, - for ratios).
-BAR = {"theta_t": 1.0, "sample2": 2.0, "ratio": 0.04}
 
 #: The closest setting found by the two-parameter groove calibration (used when the
 #: calibration is not run, e.g. at smoke size): hinge width on its 9.9 mm bound.
@@ -441,222 +450,8 @@ def _reproduce_task(setting: Setting, config: PaperConfig) -> Reproduction:
     return reproduce(setting, config.samples, config.path_steps)
 
 
-class _Serial:
-    """Executor stand-in that runs tasks in this process."""
-
-    def submit(self, fn, *args):
-        from concurrent.futures import Future
-
-        fut = Future()
-        try:
-            fut.set_result(fn(*args))
-        except Exception as err:  # noqa: BLE001 - handed to the caller through the future
-            fut.set_exception(err)
-        return fut
-
-    def shutdown(self, wait=True):
-        pass
-
-
-@dataclass(frozen=True)
-class PaperResult:
-    """Everything the reproduction computes (tables as DataFrames).
-
-    Attributes
-    ----------
-    summary : DataFrame
-        ``quantity, paper, foldq, gap`` rows for the defaults (see the module docstring).
-    readings : DataFrame
-        ``reading, swelling_strain, paper``.
-    free_swelling : DataFrame
-        ``T`` (deg C) and dL/L0 under each reading.
-    table2 : DataFrame
-        Defaults, per solved sample: angles (deg), ratios with the paper's, the paper's
-        theta_a (:data:`THETA_A`), reconstructed theta_exp and the errors (foldq and paper).
-    theta_a_readings : DataFrame
-        Each reading of the garbled theta_a list with its manufacturing error.
-    effects : DataFrame
-        One row per setting (:meth:`Reproduction.to_dict`), one change at a time from the
-        defaults, then the defensible alternatives with the hinge width re-calibrated.
-    failures : DataFrame
-        ``setting, case, E_gel, reason, load_fraction`` of every failed solve.
-    bar : DataFrame
-        ``row, paper, tol, defaults, gap, pass, closest_setting, closest_value, closest_pass,
-        closest_defensible, best_defensible_setting, best_defensible_value, reason``.
-    calibration_hinge : CalibrationResult
-        One-parameter hinge width on theta_t (reproduces ``model.DEFAULT_HINGE_WIDTH``).
-    calibration : CalibrationResult or None
-        Two-parameter groove calibration (None at smoke size).
-    calibration_other : tuple of CalibrationResult
-        The same from the other starts.
-    recalibrations : DataFrame
-        Hinge width re-calibrated per alternative.
-    solid3d : DataFrame
-        Plane strain, generalised plane strain and 3D angles (target, sample 2), or failures.
-    sweeps : DataFrame
-        ``kind, h_gel, h_pdms, theta`` (defaults).
-    provenance : dict
-    """
-
-    summary: pd.DataFrame
-    readings: pd.DataFrame
-    free_swelling: pd.DataFrame
-    table2: pd.DataFrame
-    theta_a_readings: pd.DataFrame
-    effects: pd.DataFrame
-    failures: pd.DataFrame
-    bar: pd.DataFrame
-    calibration_hinge: CalibrationResult
-    calibration: CalibrationResult | None
-    calibration_other: tuple[CalibrationResult, ...]
-    recalibrations: pd.DataFrame
-    solid3d: pd.DataFrame
-    sweeps: pd.DataFrame
-    provenance: dict
-
-    def to_frame(self) -> pd.DataFrame:
-        """The summary rows (``quantity, paper, foldq, gap``)."""
-        return self.summary.copy()
-
-    def to_dict(self) -> dict:
-        """Summary, bar, effects, calibrations and provenance as plain containers."""
-        return {
-            "summary": self.summary.to_dict(orient="records"),
-            "bar": self.bar.to_dict(orient="records"),
-            "effects": self.effects.to_dict(orient="records"),
-            "failures": self.failures.to_dict(orient="records"),
-            "calibration_hinge": self.calibration_hinge.to_dict(),
-            "calibration": None if self.calibration is None else self.calibration.to_dict(),
-            "calibration_other": [c.to_dict() for c in self.calibration_other],
-            "recalibrations": self.recalibrations.to_dict(orient="records"),
-            "solid3d": self.solid3d.to_dict(orient="records"),
-            "theta_a_reading": THETA_A_READING,
-            "provenance": dict(self.provenance),
-        }
-
-
-def _theta_a_readings(theta_t: float, model_a: np.ndarray) -> pd.DataFrame:
-    """Manufacturing error of each reading of the theta_a list (paper's and foldq's theta_t)."""
-    rows = []
-    for name, vals in THETA_A_READINGS.items():
-        v = np.asarray(vals)
-        rows.append({
-            "reading": name, "used": name == THETA_A_READING,
-            **{f"theta_a_{k + 1}": v[k] for k in range(5)},
-            "mean": v.mean(),
-            "manufacturing_error_paper": (PAPER["theta_t"] - v.mean()) / v.mean(),
-            "rms_foldq_minus_paper": float(np.sqrt(np.nanmean((model_a - v) ** 2))),
-        })
-    return pd.DataFrame(rows)
-
-
-def _sweeps(n: int) -> pd.DataFrame:
-    """Fold angle (defaults) vs gel thickness and vs PDMS thickness, the other at target."""
-    fm = FoldModel(warm=None)
-    rows = []
-    grid = {"h_gel": np.linspace(0.45, 1.0, n), "h_pdms": np.linspace(0.3, 0.6, n)}
-    for kind, values in grid.items():
-        for v in values:
-            h = (v, TARGET[1]) if kind == "h_gel" else (TARGET[0], v)
-            try:
-                th = fm.angle(h_gel=h[0], h_pdms=h[1])
-            except FoldSolveError:
-                th = np.nan
-            rows.append({"kind": kind, "h_gel": h[0], "h_pdms": h[1], "theta": th})
-    return pd.DataFrame(rows)
-
-
-def _solid3d_row(label: str, nz: int, z_ratio: float) -> dict:
-    """One 3D solve (defaults, contact on) beside the 2D plane-strain and GPS angles."""
-    from foldq.model.solid3d import solve_fold_3d
-
-    h = TARGET if label == "target" else SAMPLES[1]
-    fm = FoldModel(warm=None)
-    kw = {"h_gel": h[0], "h_pdms": h[1]}
-    row = {"case": label, "plane_strain": fm.angle(**kw),
-           "generalized_plane_strain": fm.angle(generalized_plane_strain=True, **kw),
-           "n_z": nz, "z_ratio": z_ratio}
-    t0 = time.perf_counter()
-    try:
-        r3 = solve_fold_3d(n_z=nz, z_ratio=z_ratio, **kw)
-        row.update(solid3d=r3.angle_deg, solid3d_mid=r3.angle_mid_deg,
-                   solid3d_edge=r3.angle_edge_deg, max_penetration=r3.max_penetration,
-                   ndof_3d=r3.ndof, failure="")
-    except FoldSolveError as err:
-        row.update(solid3d=np.nan, solid3d_mid=np.nan, solid3d_edge=np.nan,
-                   max_penetration=np.nan, ndof_3d=np.nan, failure=str(err))
-    row["seconds_3d"] = time.perf_counter() - t0
-    return row
-
-
-def _row(quantity, paper, foldq):
-    def f(x):
-        return None if x is None or not np.isfinite(float(x)) else float(x)
-    p, q = f(paper), f(foldq)
-    return {"quantity": quantity, "paper": p, "foldq": q,
-            "gap": None if p is None or q is None else q - p}
-
-
-def _bar(effects: pd.DataFrame) -> pd.DataFrame:
-    """The bar rows with the closest setting where the defaults miss."""
-    e = effects.set_index("setting")
-    d = e.loc["defaults"]
-    rows = [("theta_t", PAPER["theta_t"], BAR["theta_t"], "theta_t")]
-    rows += [(f"sample2_theta_{lv}", PAPER["sample2"][i], BAR["sample2"], f"s2_{lv}")
-             for i, lv in enumerate(("min", "avg", "max"))]
-    for k in range(1, 6):
-        for kind in ("min", "max"):
-            col = f"ratio_{kind}[{k}]"
-            if col in e.columns:
-                rows.append((col, PAPER[f"ratio_{kind}"][k - 1], BAR["ratio"], col))
-    # candidates must keep theta_t within its bar (a setting that folds everything more
-    # would otherwise "meet" the sample-2 rows by missing the calibration target)
-    ok_t = (e["theta_t"] - PAPER["theta_t"]).abs() <= BAR["theta_t"]
-    out = []
-    for name, paper, tol, col in rows:
-        gap = d[col] - paper
-        cand = e[ok_t & e[col].notna()]
-        err = (cand[col] - paper).abs()
-        best = err.idxmin() if len(err) else "defaults"
-        defe = cand[cand["defensible"].astype(bool)]
-        derr = (defe[col] - paper).abs()
-        bestd = derr.idxmin() if len(derr) else "defaults"
-        passed = bool(abs(gap) <= tol)
-        if passed:
-            best = bestd = "defaults"
-        if name == "theta_t":
-            reason = "met by construction: the default hinge width is calibrated on theta_t"
-        elif passed:
-            reason = "met by the defaults"
-        elif name.startswith("sample2"):
-            reason = (
-                f"defaults {d[col]:.2f} deg, {abs(gap) - tol:.2f} deg beyond the {tol:g} deg "
-                f"bar. With theta_t held at 52, no defensible setting folds sample 2 enough "
-                f"(best: {bestd}, {e.loc[bestd, col]:.2f}); {best} gets "
-                f"{e.loc[best, col]:.2f} but with {e.loc[best, 'note']}"
-            )
-        else:
-            reason = (
-                f"defaults {d[col]:.3f}, {abs(gap) - tol:.3f} beyond the {tol:g} bar: the "
-                f"modulus sensitivity of the model at sample {name[-2]} differs from the "
-                f"paper's (best defensible with theta_t held: {bestd}, "
-                f"{e.loc[bestd, col]:.3f})"
-            )
-        out.append({
-            "row": name, "paper": paper, "tol": tol, "defaults": float(d[col]),
-            "gap": float(gap), "pass": passed,
-            "closest_setting": best, "closest_value": float(e.loc[best, col]),
-            "closest_pass": bool(abs(e.loc[best, col] - paper) <= tol),
-            "closest_defensible": bool(e.loc[best, "defensible"]),
-            "best_defensible_setting": bestd,
-            "best_defensible_value": float(e.loc[bestd, col]),
-            "reason": reason,
-        })
-    return pd.DataFrame(out)
-
-
 def run(config: PaperConfig | None = None) -> PaperResult:
-    """Run the reproduction study.
+    """Run the reproduction study (writes nothing; :func:`write` turns it into files).
 
     Parameters
     ----------
@@ -669,121 +464,42 @@ def run(config: PaperConfig | None = None) -> PaperResult:
     """
     config = config or PaperConfig()
     t_start = time.perf_counter()
-    timings = {}
-    # 1. swelling readings and the free-swelling curve
-    readings = pd.DataFrame([
-        {"reading": r, "swelling_strain": reading_strain(r),
-         "paper": PAPER["swelling_strain"][r]} for r in SWELLING_READINGS
-    ])
-    T = np.array(sorted(set(np.linspace(45.0, 22.0, 24)) | set(T_MEASURED), reverse=True))
-    free = pd.DataFrame({"T": T, **{r: free_swelling_curve(T, r) for r in SWELLING_READINGS}})
-    free["measured_T"] = np.isin(np.round(T, 6), np.round(T_MEASURED, 6))
+    timings: dict[str, float] = {}
+    readings, free = swelling_tables()
     if config.workers > 1:
-        from concurrent.futures import ProcessPoolExecutor
-
-        pool = ProcessPoolExecutor(max_workers=config.workers)
-    else:
-        pool = _Serial()
-    # the 3D solves are the longest tasks: queue them first
-    fut3d = ([pool.submit(_solid3d_row, c, config.solid3d_nz, config.solid3d_z_ratio)
-              for c in ("target", "sample 2")] if config.solid3d else [])
-    # 2. calibrations: hinge width alone (the default) and the two-parameter groove one
-    t0 = time.perf_counter()
-    fut_cal = pool.submit(calibrate, config.calibration) if config.calibrate_closest else None
-    fut_oth = [pool.submit(calibrate, replace(config.calibration, start=tuple(st)))
-               for st in config.calibration_starts] if config.calibrate_closest else []
-    cal_h = calibrate(config.calibration_hinge)
-    cal = fut_cal.result() if fut_cal is not None else None
-    closest = dict(cal.values) if cal is not None else dict(CLOSEST_FALLBACK)
-    others: list[CalibrationResult] = [f.result() for f in fut_oth]
-    timings["calibration"] = time.perf_counter() - t0
-    # 3. one change at a time from the defaults
-    t0 = time.perf_counter()
-    settings = default_settings(config, closest)
-    for c in others:
-        settings.append(Setting(
-            f"2-parameter calibration from start {tuple(round(x, 4) for x in c.config.start)}",
-            tuple(sorted(c.values.items())), defensible=False,
-            note=f"ends on the bound of {', '.join(c.at_bound) or 'none'}; swelling strain "
-                 f"{c.values['swelling_strain']:.3f} outside the measured readings 0.69-0.90",
-        ))
-    fut_rep = [pool.submit(_reproduce_task, st, config) for st in settings]
-    # 4. defensible alternatives with the hinge width re-calibrated on theta_t
-    fut_rec = []
-    if config.recalibrate:
-        fut_rec = [pool.submit(_recalibrated_row, st, config) for st in settings[1:]
-                   if st.defensible and "hinge_width" not in st.kwargs()]
-    reps = [f.result() for f in fut_rep]
-    recal_rows = []
-    for f in fut_rec:
-        row, rep = f.result()
-        recal_rows.append(row)
-        if rep is not None:
-            reps.append(rep)
-    timings["settings_and_recalibrated"] = time.perf_counter() - t0
+        pool = cf.ProcessPoolExecutor(max_workers=config.workers)
+    else:  # one worker thread: the same code path, solves in submission order
+        pool = cf.ThreadPoolExecutor(max_workers=1)
+    with pool:
+        # the 3D solves are the longest tasks: queue them first
+        fut3d = ([pool.submit(solid3d_row, c, config.solid3d_nz, config.solid3d_z_ratio)
+                  for c in ("target", "sample 2")] if config.solid3d else [])
+        t0 = time.perf_counter()
+        cal_h, cal, others = _calibrations(pool, config)
+        timings["calibration"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        closest = dict(cal.values) if cal is not None else dict(CLOSEST_FALLBACK)
+        settings = default_settings(config, closest) + _start_settings(others)
+        reps, recal_rows = _reproductions(pool, settings, config)
+        timings["settings_and_recalibrated"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        fut_sw = pool.submit(sweeps_table, config.sweep_points)
+        fut_def = pool.submit(_deformed)
+        sweeps, deformed = fut_sw.result(), fut_def.result()
+        timings["sweeps_and_shapes"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        sol3 = pd.DataFrame([f.result() for f in fut3d])
+        timings["solid3d_wait"] = time.perf_counter() - t0
     effects = pd.DataFrame([r.to_dict() for r in reps])
     failures = pd.DataFrame(
         [{"setting": r.setting.name, **f} for r in reps for f in r.failures],
         columns=["setting", "case", "E_gel", "reason", "load_fraction"],
     )
     d = reps[0]
-    # 5. Table 2 for the defaults, with reconstructed experimental angles
-    th = d.theta.copy()
-    k = th["sample"].to_numpy() - 1
-    err = np.asarray(PAPER["error"])
-    theta_a = np.asarray(THETA_A)
-    th["theta_a_paper"] = theta_a[k]
-    th["theta_exp"] = theta_a[k] / (1.0 + err[k, 1])
-    th.loc[th["sample"] == 2, "theta_exp"] = PAPER["sample2_exp"]
-    th["ratio_min_paper"] = [PAPER["ratio_min"][i] for i in k]
-    th["ratio_max_paper"] = [PAPER["ratio_max"][i] for i in k]
-    for j, lv in enumerate(("min", "avg", "max")):
-        th[f"error_{lv}"] = th[f"theta_{lv}"] / th["theta_exp"] - 1.0
-        th[f"error_{lv}_paper"] = err[k, j]
+    th = table2(d.theta)
     model_a = np.full(5, np.nan)
-    model_a[k] = th["theta_avg"].to_numpy()
-    full = bool(np.all(np.isfinite(model_a)))
-    manuf = (d.theta_t - model_a.mean()) / model_a.mean() if full else None
-    ra = _theta_a_readings(d.theta_t, model_a)
-    # 6. sweeps and the 3D bound
-    t0 = time.perf_counter()
-    sweeps = _sweeps(config.sweep_points)
-    timings["sweeps"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    sol3 = pd.DataFrame([f.result() for f in fut3d])
-    pool.shutdown(wait=True)
-    timings["solid3d_wait"] = time.perf_counter() - t0
-    # 7. summary rows
-    rows = [_row(f"swelling_strain[{r}]", PAPER["swelling_strain"][r], reading_strain(r))
-            for r in SWELLING_READINGS]
-    for _, r in free[free["measured_T"]].iterrows():
-        for rd in SWELLING_READINGS:
-            rows.append(_row(f"free_swelling[{rd}](T={r['T']:g} C)", None, r[rd]))
-    rows.append(_row("theta_t", PAPER["theta_t"], d.theta_t))
-    for _, r in th.iterrows():
-        rows.append(_row(f"theta_a[{int(r['sample'])}]", r["theta_a_paper"], r["theta_avg"]))
-    for lv, i in (("min", 0), ("avg", 1), ("max", 2)):
-        rows.append(_row(f"sample2_theta_{lv}", PAPER["sample2"][i],
-                         d.sample(2)[f"theta_{lv}"]))
-    for _, r in th.iterrows():
-        s = int(r["sample"])
-        rows.append(_row(f"ratio_min[{s}]", r["ratio_min_paper"], r["ratio_min"]))
-        rows.append(_row(f"ratio_max[{s}]", r["ratio_max_paper"], r["ratio_max"]))
-    for _, r in th.iterrows():
-        s = int(r["sample"])
-        for lv in ("min", "avg", "max"):
-            rows.append(_row(f"error_{lv}[{s}]", r[f"error_{lv}_paper"], r[f"error_{lv}"]))
-    if full:
-        rows.append(_row("mean_abs_error_avg", PAPER["mean_abs_error_avg"],
-                         float(np.mean(np.abs(th["error_avg"])))))
-    rows.append(_row("manufacturing_error", PAPER["manufacturing_error"], manuf))
-    rows.append(_row("hinge_width calibrated on theta_t (mm)", None,
-                     cal_h.values["hinge_width"]))
-    for _, r in sol3.iterrows():
-        rows.append(_row(f"solid3d theta[{r['case']}]", None, r["solid3d"]))
-    summary = pd.DataFrame(rows)
-    bar = _bar(effects)
-    recal = pd.DataFrame(recal_rows)
+    model_a[th["sample"].to_numpy() - 1] = th["theta_avg"].to_numpy()
+    summary = summary_rows(d, th, free, model_a, cal_h, sol3)
     timings["total"] = time.perf_counter() - t_start
     prov = provenance(config=jsonable(dataclasses.asdict(config)), seed=config.seed)
     prov.update({
@@ -796,106 +512,76 @@ def run(config: PaperConfig | None = None) -> PaperResult:
     })
     return PaperResult(
         summary=summary, readings=readings, free_swelling=free, table2=th,
-        theta_a_readings=ra, effects=effects, failures=failures, bar=bar,
-        calibration_hinge=cal_h, calibration=cal, calibration_other=tuple(others),
-        recalibrations=recal, solid3d=sol3, sweeps=sweeps, provenance=prov,
+        theta_a_readings=theta_a_table(d.theta_t, model_a), effects=effects,
+        failures=failures, bar=bar_table(effects), calibration_hinge=cal_h, calibration=cal,
+        calibration_other=tuple(others), recalibrations=pd.DataFrame(recal_rows),
+        solid3d=sol3, sweeps=sweeps, provenance=prov, deformed=deformed,
     )
 
 
-# ---------------------------------------------------------------------------------- output
-def plot_thickness(result: PaperResult, path: Path) -> None:
-    """Fold angle (defaults) vs gel and vs PDMS thickness, the five samples marked."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axs = plt.subplots(1, 2, figsize=(7.5, 3.0), constrained_layout=True)
-    t2 = result.table2
-    for ax, kind in zip(axs, ("h_gel", "h_pdms"), strict=True):
-        sw = result.sweeps[result.sweeps["kind"] == kind]
-        other = "h_pdms" if kind == "h_gel" else "h_gel"
-        ax.plot(sw[kind], sw["theta"], "-", color="k", lw=1.2,
-                label=f"foldq defaults ({other} = target)")
-        ax.plot(t2[kind], t2["theta_avg"], "o", color="C0", label="foldq at printed samples")
-        ax.plot(t2[kind], t2["theta_a_paper"], "s", mfc="none", color="C3",
-                label="paper theta_a (46,46,48,66,60)")
-        for _, r in t2.iterrows():
-            ax.annotate(str(int(r["sample"])), (r[kind], r["theta_avg"]), fontsize=7,
-                        xytext=(3, 3), textcoords="offset points")
-        ax.axhline(PAPER["theta_t"], color="C3", lw=0.6, ls=":")
-        ax.set_xlabel(f"{kind} (mm)")
-        ax.set_ylabel("fold angle (deg)")
-    axs[0].legend(fontsize=6)
-    io.save_figure(fig, path, dpi=80)
-    plt.close(fig)
+def _calibrations(pool, config: PaperConfig):
+    """Hinge width alone (the default) and the two-parameter groove calibration(s)."""
+    fut_cal = pool.submit(calibrate, config.calibration) if config.calibrate_closest else None
+    fut_oth = [pool.submit(calibrate, replace(config.calibration, start=tuple(st)))
+               for st in config.calibration_starts] if config.calibrate_closest else []
+    cal_h = calibrate(config.calibration_hinge)
+    cal = fut_cal.result() if fut_cal is not None else None
+    return cal_h, cal, [f.result() for f in fut_oth]
 
 
-def plot_deformed(results: dict, path: Path) -> None:
-    """Deformed hinges (full strip by mirror symmetry) coloured by vertical displacement."""
-    import matplotlib
+def _start_settings(others: list[CalibrationResult]) -> list[Setting]:
+    """The two-parameter calibration from its other starts, as (non-defensible) settings."""
+    return [Setting(
+        f"2-parameter calibration from start {tuple(round(x, 4) for x in c.config.start)}",
+        tuple(sorted(c.values.items())), defensible=False,
+        note=f"ends on the bound of {', '.join(c.at_bound) or 'none'}; swelling strain "
+             f"{c.values['swelling_strain']:.3f} outside the measured readings 0.69-0.90",
+    ) for c in others]
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.collections import PolyCollection
 
-    fig, axs = plt.subplots(1, len(results), figsize=(4 * len(results), 3),
-                            constrained_layout=True)
-    axs = np.atleast_1d(axs)
-    for ax, (title, res) in zip(axs, results.items(), strict=True):
-        m = res.hmesh.mesh
-        nv = m.p.shape[1]
-        x = res.doflocs[:, :nv] + res.displacement[:, :nv]
-        uy = res.displacement[1, :nv]
-        polys, vals = [], []
-        for sign in (1.0, -1.0):
-            xy = np.vstack([sign * x[0], x[1]])
-            polys += [xy[:, t].T for t in m.t.T]
-            vals += list(uy[m.t].mean(axis=0))
-        pc = PolyCollection(polys, array=np.asarray(vals), cmap="viridis", edgecolors="none")
-        ax.add_collection(pc)
-        ax.autoscale()
-        ax.set_aspect("equal")
-        ax.set_title(f"{title}: {res.angle_deg:.1f} deg", fontsize=9)
-        fig.colorbar(pc, ax=ax, label="u_y (mm)", shrink=0.8)
-    io.save_figure(fig, path, dpi=80)
-    plt.close(fig)
+def _reproductions(pool, settings: list[Setting], config: PaperConfig):
+    """Every setting, then the defensible ones with the hinge width re-calibrated."""
+    fut_rep = [pool.submit(_reproduce_task, st, config) for st in settings]
+    fut_rec = []
+    if config.recalibrate:
+        fut_rec = [pool.submit(_recalibrated_row, st, config) for st in settings[1:]
+                   if st.defensible and "hinge_width" not in st.kwargs()]
+    reps = [f.result() for f in fut_rep]
+    recal_rows = []
+    for f in fut_rec:
+        row, rep = f.result()
+        recal_rows.append(row)
+        if rep is not None:
+            reps.append(rep)
+    return reps, recal_rows
+
+
+def _deformed() -> dict:
+    """Solved hinges for the deformed-shape figure (from rest: the branch of the tables)."""
+    solve_fold = FoldModel(warm=None).solve
+    return {"target": solve_fold(h_gel=TARGET[0], h_pdms=TARGET[1]),
+            "sample 2": solve_fold(h_gel=SAMPLES[1][0], h_pdms=SAMPLES[1][1])}
 
 
 def write(result: PaperResult, out_dir: Path | None = None, figures: bool = True) -> Path:
-    """Write the CSV tables, ``summary.json`` and the figures to ``out_dir``.
+    """Write the CSV tables, ``summary.json`` and the figures of ``result`` to ``out_dir``.
 
     Every CSV starts with a ``# provenance:`` line (config, ``git describe``, versions).
+    Nothing is computed here (the deformed shapes are solved by :func:`run`).
     """
+    from .paper_plots import plot_deformed, plot_thickness
+
     out = Path(out_dir) if out_dir is not None else default_out("paper")
     out.mkdir(parents=True, exist_ok=True)
     prov = io.dumps_json(result.provenance, indent=None)
-    tables = {
-        "summary": result.summary, "bar": result.bar, "effects": result.effects,
-        "failures": result.failures, "table2": result.table2,
-        "swelling_readings": result.readings, "free_swelling": result.free_swelling,
-        "theta_a_readings": result.theta_a_readings, "solid3d": result.solid3d,
-        "sweeps": result.sweeps, "recalibrations": result.recalibrations,
-        "calibration": pd.concat(
-            [c.to_frame().assign(calibration=name) for name, c in (
-                ("hinge_width_only", result.calibration_hinge),
-                ("two_parameter", result.calibration),
-                *[(f"two_parameter_start_{i + 2}", c)
-                  for i, c in enumerate(result.calibration_other)],
-            ) if c is not None], ignore_index=True),
-    }
-    for name, df in tables.items():  # atomic, inside out/, cells escaped (studies.io)
+    for name, df in result.tables().items():  # atomic, inside out/, cells escaped (studies.io)
         text = io.escape_frame(df).to_csv(index=False, float_format="%.6g")
         io.write_text(out / f"{name}.csv", f"# provenance: {prov}\n{text}", root=out)
     io.write_json(out / "summary.json", result.to_dict(), root=out, indent=1)
     if figures:
         plot_thickness(result, out / "fold_vs_thickness.png")
-        solve_fold = FoldModel(warm=None).solve  # from rest: the branch of the tables
-        deformed = {
-            "target": solve_fold(h_gel=TARGET[0], h_pdms=TARGET[1]),
-            "sample 2": solve_fold(h_gel=SAMPLES[1][0], h_pdms=SAMPLES[1][1]),
-        }
-        plot_deformed(deformed, out / "deformed_target_sample2.png")
+        if result.deformed:
+            plot_deformed(result.deformed, out / "deformed_target_sample2.png")
     return out
 
 
@@ -903,9 +589,4 @@ if __name__ == "__main__":
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
     res = run(PaperConfig())
     where = write(res)
-    pd.set_option("display.width", 250)
-    pd.set_option("display.max_columns", 40)
-    log.info("wrote %s\n%s\n%s\n%s", where, res.summary.to_string(),
-             res.effects[["setting", "theta_t", "s2_min", "s2_avg", "s2_max", "max_ratio_gap",
-                          "n_failed"]].to_string(),
-             res.bar.drop(columns=["reason"]).to_string())
+    log.info("wrote %s\n%s", where, res.summary.to_string())

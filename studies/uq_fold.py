@@ -1,22 +1,28 @@
 """Fold-angle uncertainty study: ``uq`` wired to ``model.fold_angle``.
 
-Inputs (Zhao et al. 2022, ``shared/paper/REFERENCE.md``):
+``run(config) -> UQFoldResult`` computes (never writes); ``write(result, out)`` writes the CSVs,
+``summary.json`` and the figures (never computes). The stages:
 
-* printed thicknesses: ``h_gel`` and ``h_pdms`` fitted (normal, sample mean and sd) to the five
-  printed samples (``inputs="printed"``), or the target 0.6 / 0.4 mm plus the printing scatter
-  (the same sd around the target, ``inputs="target"``);
-* ``E_gel`` 22 +/- 11 kPa, truncated normal bounded to [2, 60] kPa (positive; the lower bound
-  keeps the gel stiffer than 1/1000 of the PDMS);
-* ``E_pdms`` 2000 +/- 188 kPa; ``nu_gel`` 0.28 +/- 0.015;
-* the swelling strain: the default reading with sd 0.02. Justification: the cubic fit of
-  dL/L0 on six temperatures has a norm of residuals of 0.02325, i.e. a residual sd of
-  0.02325 / sqrt(6 - 4) = 0.016 in dL/L0; the 45 -> 22 C strain is the difference of the fit
-  at the two ends of the range, whose sd is about sqrt(2) x 0.016 x (end-point leverage
-  ~0.9) = 0.02. The choice *between* readings (0.69 / 0.82 / 0.90) is model-form
-  uncertainty and is studied in ``studies.paper``, not sampled here.
+1. Monte Carlo (``n_mc`` random runs): mean, sd, quantiles of the fold angle;
+2. PCE on one Sobol design of ``pce_runs`` runs, basis chosen by leave-one-out error: the
+   primary Sobol indices;
+3. sequential Saltelli (``saltelli_n`` doubled up to ``saltelli_max_n`` or until every 95 % CI
+   half-width is below ``saltelli_tol``): the independent cross-check of the PCE indices;
+4. the band: fold angle vs target gel thickness under printing + material scatter.
 
-Outputs in ``results/uq/``: ``summary.json`` (keys required by the issue), ``mc.csv``,
-``band.csv``, ``sobol.csv`` and figures.
+Inputs (:class:`InputSpec`, TOML ``[inputs.<name>]`` tables; presets :func:`preset_inputs`),
+with the numbers of :mod:`studies.data` (Zhao et al., Soft Matter 2022, 18, 8771):
+
+* printed thicknesses ``h_gel``, ``h_pdms`` (mm) fitted (normal, sample mean and sd) to the
+  five printed samples (preset ``"printed"``), or the target 0.6 / 0.4 mm with the same
+  scatter (``"target"``);
+* ``E_gel`` 22 +/- 11 kPa truncated to [2, 60] kPa (Table 1's average, half its min-max
+  range); ``E_pdms`` 2000 +/- 188 kPa; ``nu_gel`` 0.28 +/- 0.015 truncated to [0.2, 0.36];
+* ``swelling_strain`` the model default with sd 0.02: the cubic fit of dL/L0 on six
+  temperatures has a norm of residuals of 0.02325, i.e. a residual sd of 0.016; the 45 -> 22 C
+  strain is the difference of the fit at the two ends, sd about sqrt(2) x 0.016 x 0.9 = 0.02.
+  The choice *between* readings (0.69 / 0.82 / 0.90) is model-form uncertainty, studied in
+  :mod:`studies.paper`, not sampled here.
 """
 
 from __future__ import annotations
@@ -24,33 +30,34 @@ from __future__ import annotations
 import json
 import logging
 import time
-from dataclasses import dataclass, fields, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
+from typing import Any
 
-import matplotlib
+import numpy as np
+import pandas as pd
+from foldq import model, uq
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-from foldq import (
-    model,  # noqa: E402
-    uq,  # noqa: E402
-)
+from . import data
+from .config_fields import check_bounds
+from .paths import default_store
+from .progress import StudyProgress
+from .provenance import model_store_id, provenance
 
-from . import data  # noqa: E402
-from .provenance import model_store_id, provenance  # noqa: E402
+__all__ = ["InputSpec", "UQFoldConfig", "UQFoldResult", "preset_inputs", "problem",
+           "band_problem", "run", "write", "fold", "fold_with_scatter", "model_id"]
 
 log = logging.getLogger(__name__)
-
-ROOT = Path(__file__).resolve().parent.parent
-RESULTS = ROOT / "results" / "uq"
-DEFAULT_STORE = ROOT / ".runs" / "foldq.sqlite"
 
 #: Printed thicknesses (mm) of the paper's five samples (:data:`studies.data.SAMPLES`).
 PRINTED_H_GEL = tuple(h[0] for h in data.SAMPLES)
 PRINTED_H_PDMS = tuple(h[1] for h in data.SAMPLES)
 SWELLING_SD = 0.02
+#: Units and plain names of the fold parameters (report tables).
+LABELS = {"h_gel": ("gel thickness", "mm"), "h_pdms": ("PDMS thickness", "mm"),
+          "E_gel": ("gel modulus at 22 C", "kPa"), "E_pdms": ("PDMS modulus", "kPa"),
+          "nu_gel": ("gel Poisson ratio", "-"),
+          "swelling_strain": ("gel swelling strain 45 -> 22 C", "-")}
 
 
 def model_id() -> str:
@@ -70,75 +77,200 @@ def fold_with_scatter(h_gel_target: float, dh_gel: float = 0.0, dh_pdms: float =
                             **params)
 
 
-def material_inputs() -> list:
+# ----------------------------------------------------------------------------- inputs
+@dataclass(frozen=True)
+class InputSpec:
+    """One uncertain input as written in TOML (``[inputs.E_gel] kind = "truncnormal" ...``).
+
+    Attributes
+    ----------
+    name : str
+        Fold parameter (``model.defaults()`` key).
+    kind : str
+        Distribution name, one of ``uq.problem.DISTRIBUTIONS`` (normal, truncnormal, uniform,
+        lognormal, fitted).
+    params : tuple of (str, object)
+        The distribution's parameters (the keywords of its ``uq`` factory), sorted by name.
+    units : str
+    """
+
+    name: str
+    kind: str
+    params: tuple[tuple[str, Any], ...]
+    units: str = ""
+
+    @classmethod
+    def of(cls, name: str, kind: str, units: str = "", **params) -> InputSpec:
+        vals = {k: (tuple(v) if isinstance(v, list | tuple) else v) for k, v in params.items()}
+        return cls(name, kind, tuple(sorted(vals.items())), units)
+
+    def to_input(self) -> uq.Input:
+        return uq.Input(self.name, self.kind, units=self.units, **dict(self.params))
+
+    def describe(self) -> str:
+        """Short human form, e.g. ``truncnormal(mean 22, sd 11, low 2, high 60)``."""
+        p = dict(self.params)
+        if self.kind == "fitted":
+            vals = ", ".join(f"{v:g}" for v in p.get("values", ()))
+            bounds = "".join(f", {k} {p[k]:g}" for k in ("low", "high") if p.get(k) is not None)
+            return f"{p.get('method', 'normal')} fitted to ({vals}){bounds}"
+        return f"{self.kind}(" + ", ".join(f"{k} {v:g}" for k, v in p.items()) + ")"
+
+
+def _materials() -> tuple[InputSpec, ...]:
     eps = model.defaults()["swelling_strain"]
-    return [
-        uq.Input("E_gel", uq.truncnormal(*data.E_GEL, 2.0, 60.0)),
-        uq.Input("E_pdms", uq.normal(*data.E_PDMS)),
-        uq.Input("nu_gel", uq.truncnormal(*data.NU_GEL, 0.2, 0.36)),
-        uq.Input("swelling_strain", uq.normal(eps, SWELLING_SD)),
-    ]
+    return (
+        InputSpec.of("E_gel", "truncnormal", "kPa", mean=data.E_GEL[0], sd=data.E_GEL[1],
+                     low=2.0, high=60.0),
+        InputSpec.of("E_pdms", "normal", "kPa", mean=data.E_PDMS[0], sd=data.E_PDMS[1]),
+        InputSpec.of("nu_gel", "truncnormal", "-", mean=data.NU_GEL[0], sd=data.NU_GEL[1],
+                     low=0.2, high=0.36),
+        InputSpec.of("swelling_strain", "normal", "-", mean=eps, sd=SWELLING_SD),
+    )
 
 
-def problem(inputs: str = "printed") -> uq.Problem:
-    """The fold-angle UQ problem: printed thicknesses or target-plus-scatter."""
-    if inputs == "printed":
-        geo = [
-            uq.Input("h_gel", uq.fitted(PRINTED_H_GEL, low=0.3)),
-            uq.Input("h_pdms", uq.fitted(PRINTED_H_PDMS, low=0.2, high=0.75)),
-        ]
-    elif inputs == "target":
-        geo = [
-            uq.Input("h_gel", uq.truncnormal(0.6, float(np.std(PRINTED_H_GEL, ddof=1)), 0.3, 1.5)),
-            uq.Input("h_pdms", uq.truncnormal(0.4, float(np.std(PRINTED_H_PDMS, ddof=1)),
-                                              0.2, 0.75)),
-        ]
+def preset_inputs(name: str = "printed") -> tuple[InputSpec, ...]:
+    """The bundled input sets: ``"printed"`` (fitted to the samples) or ``"target"``."""
+    if name == "printed":
+        geo = (InputSpec.of("h_gel", "fitted", "mm", values=PRINTED_H_GEL, low=0.3),
+               InputSpec.of("h_pdms", "fitted", "mm", values=PRINTED_H_PDMS, low=0.2,
+                            high=0.75))
+    elif name == "target":
+        sd_g, sd_p = (float(np.std(v, ddof=1)) for v in (PRINTED_H_GEL, PRINTED_H_PDMS))
+        geo = (InputSpec.of("h_gel", "truncnormal", "mm", mean=data.TARGET[0], sd=sd_g,
+                            low=0.3, high=1.5),
+               InputSpec.of("h_pdms", "truncnormal", "mm", mean=data.TARGET[1], sd=sd_p,
+                            low=0.2, high=0.75))
     else:
-        raise ValueError(f"inputs must be 'printed' or 'target', got {inputs!r}")
-    return uq.Problem(inputs=tuple(geo + material_inputs()))
+        raise ValueError(f"inputs must be 'printed' or 'target', got {name!r}")
+    return geo + _materials()
 
 
-def band_problem() -> uq.Problem:
-    """Scatter around a swept target gel thickness (the band's random inputs)."""
-    sd_g = float(np.std(PRINTED_H_GEL, ddof=1))
-    sd_p = float(np.std(PRINTED_H_PDMS, ddof=1))
+def problem(inputs: str | tuple[InputSpec, ...] = "printed",
+            correlation: tuple[tuple[str, str, float], ...] = ()) -> uq.Problem:
+    """The fold-angle UQ problem of a preset name or of explicit :class:`InputSpec` s."""
+    specs = preset_inputs(inputs) if isinstance(inputs, str) else tuple(inputs)
+    kw: dict[str, Any] = {}
+    if correlation:
+        kw["correlation"] = _correlation_matrix(specs, correlation)
+    return uq.Problem(inputs=tuple(s.to_input() for s in specs), **kw)
+
+
+def _correlation_matrix(specs, pairs) -> np.ndarray:
+    import inspect
+
+    if "correlation" not in inspect.signature(uq.Problem).parameters:
+        raise ValueError("correlation: this version of foldq.uq has independent inputs only")
+    names = [s.name for s in specs]
+    c = np.eye(len(names))
+    for a, b, r in pairs:
+        i, j = names.index(a), names.index(b)
+        c[i, j] = c[j, i] = r
+    return c
+
+
+def band_problem(inputs: tuple[InputSpec, ...] | None = None) -> uq.Problem:
+    """Scatter around a swept target gel thickness (the band's random inputs).
+
+    The printing scatter ``dh_gel``, ``dh_pdms`` has the sd of the printed samples; the
+    other inputs (everything but ``h_gel`` / ``h_pdms``) are taken from ``inputs``.
+    """
+    specs = preset_inputs("printed") if inputs is None else inputs
+    sd_g, sd_p = (float(np.std(v, ddof=1)) for v in (PRINTED_H_GEL, PRINTED_H_PDMS))
     return uq.Problem(inputs=(
-        uq.Input("dh_gel", uq.truncnormal(0.0, sd_g, -0.25, 0.5)),
-        uq.Input("dh_pdms", uq.truncnormal(0.0, sd_p, -0.15, 0.25)),
-        *material_inputs(),
+        uq.Input("dh_gel", uq.truncnormal(0.0, sd_g, -0.25, 0.5), units="mm"),
+        uq.Input("dh_pdms", uq.truncnormal(0.0, sd_p, -0.15, 0.25), units="mm"),
+        *[s.to_input() for s in specs if s.name not in ("h_gel", "h_pdms")],
     ))
 
 
+# ----------------------------------------------------------------------------- config
 @dataclass(frozen=True)
 class UQFoldConfig:
-    """Sizes, seed, executor and store of the study (``smoke()`` for tests)."""
+    """Inputs, sizes, seed, executor and run store of the study (``smoke()`` for tests).
 
-    inputs: str = "printed"
-    n_mc: int = 512
-    saltelli_n: int = 128
-    saltelli_max_n: int = 512
-    saltelli_tol: float = 0.01
-    pce_runs: int = 150
-    pce_max_order: int = 6
-    pce_truncations: tuple = (1.0, 0.75, 0.5)
-    band_values: tuple = (0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
-    band_n: int = 64
-    seed: int = 20221214
-    executor: object = None
-    store: Path | None = DEFAULT_STORE
-    out: Path | None = RESULTS
+    Attributes
+    ----------
+    inputs : tuple of InputSpec
+        The uncertain inputs (default :func:`preset_inputs` ``("printed")``).
+    correlation : tuple of (str, str, float)
+        Correlated input pairs (needs dependent inputs in ``uq``).
+    n_mc : int
+        Monte Carlo runs.
+    pce_runs, pce_max_order, pce_truncations
+        PCE design size, highest order and hyperbolic truncations tried (LOO picks).
+    saltelli_n, saltelli_max_n, saltelli_tol
+        Saltelli cross-check: first base sample N, largest N, CI half-width tolerance.
+    band_values : tuple of float
+        Target gel thicknesses of the band (mm); ``band_n`` runs each.
+    seed : int
+    executor : None, "serial" or an executor object
+    store : Path or None
+        SQLite run store (default ``./.foldq-runs/foldq.sqlite``); None: no store.
+    progress : bool
+        Overall bar and stage lines on stderr.
+    """
+
+    inputs: tuple[InputSpec, ...] = field(default_factory=lambda: preset_inputs("printed"))
+    correlation: tuple[tuple[str, str, float], ...] = ()
+    n_mc: int = field(default=512, metadata={"min": 2})
+    saltelli_n: int = field(default=64, metadata={"min": 2})
+    saltelli_max_n: int = field(default=256, metadata={"min": 2})
+    saltelli_tol: float = field(default=0.05, metadata={"min": 0, "open": True})
+    pce_runs: int = field(default=150, metadata={"min": 2})
+    pce_max_order: int = field(default=6, metadata={"min": 1})
+    pce_truncations: tuple[float, ...] = field(default=(1.0, 0.75, 0.5),
+                                               metadata={"min": 0, "open": True, "max": 1})
+    band_values: tuple[float, ...] = field(default=(0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0),
+                                           metadata={"min": 0, "open": True})
+    band_n: int = field(default=64, metadata={"min": 2})
+    seed: int = field(default=20221214, metadata={"min": 0})
+    executor: Any = None
+    store: Path | None = field(default_factory=default_store)
     progress: bool = True
+
+    def __post_init__(self):
+        import inspect
+        import math
+
+        check_bounds(self)
+        names = [s.name for s in self.inputs]
+        if len(set(names)) != len(names):
+            raise ValueError(f"inputs: duplicate names in {names}")
+        for a, b, r in self.correlation:
+            for n in (a, b):
+                if n not in names:
+                    raise ValueError(f"correlation: unknown input {n!r}; inputs are {names}")
+            if not -1.0 < r < 1.0 or a == b:
+                raise ValueError(f"correlation: ({a}, {b}) must be two inputs with -1 < r < 1,"
+                                 f" got {r!r}")
+        # uq.pce fits order 1 (1 + d terms) only with oversampling x that many runs
+        over = inspect.signature(uq.pce).parameters["oversampling"].default
+        need = math.ceil(over * (len(names) + 1))
+        if self.pce_runs < need:
+            raise ValueError(f"pce_runs must be >= {need} (a PCE of order 1 in {len(names)} "
+                             f"inputs needs {over:g} x {len(names) + 1} runs), got "
+                             f"{self.pce_runs}")
 
     @classmethod
     def smoke(cls, **kw) -> UQFoldConfig:
         base = dict(n_mc=8, saltelli_n=4, saltelli_max_n=4, saltelli_tol=1.0, pce_runs=16,
-                    pce_max_order=1, band_values=(0.5, 0.7), band_n=3, store=None, out=None,
+                    pce_max_order=1, band_values=(0.5, 0.7), band_n=3, store=None,
                     progress=False)
         return cls(**{**base, **kw})
 
+    def planned_runs(self) -> int:
+        """Upper bound of the model evaluations (Saltelli at its largest N)."""
+        d = len(self.inputs)
+        return (self.n_mc + max(self.saltelli_max_n, self.saltelli_n) * (d + 2)
+                + self.pce_runs + len(self.band_values) * self.band_n)
 
+
+# ----------------------------------------------------------------------------- result
 @dataclass(frozen=True)
 class UQFoldResult:
+    """Everything the study computed (``write`` turns it into files)."""
+
     config: UQFoldConfig
     mc: uq.MonteCarloResult
     mc_eval: uq.Evaluation
@@ -147,6 +279,9 @@ class UQFoldResult:
     band: uq.BandResult
     wall_s: float
     store_stats: dict | None
+    timing_kind: str | None = None
+    stages: tuple[str, ...] = ()
+    provenance: dict = field(default_factory=dict, repr=False)
 
     def indices_frame(self) -> pd.DataFrame:
         s, p = self.saltelli, self.pce
@@ -156,6 +291,17 @@ class UQFoldResult:
             "saltelli_ST": s.ST, "saltelli_ST_ci": s.ST_ci,
             "pce_S1": p.S1, "pce_S1_ci": p.S1_ci, "pce_ST": p.ST, "pce_ST_ci": p.ST_ci,
         })
+
+    def inputs_frame(self) -> pd.DataFrame:
+        """One row per input: name, label, units, distribution, mean and sd."""
+        prob = problem(self.config.inputs)
+        rows = []
+        for s, inp in zip(self.config.inputs, prob.inputs, strict=True):
+            m, sd = _moments(inp.dist)
+            label, units = LABELS.get(s.name, (s.name, s.units))
+            rows.append({"input": s.name, "label": label, "units": s.units or units,
+                         "distribution": s.describe(), "mean": m, "sd": sd})
+        return pd.DataFrame(rows)
 
     def agreement(self) -> dict:
         """For each index: |PCE - Saltelli| <= the Saltelli CI half-width?"""
@@ -178,6 +324,7 @@ class UQFoldResult:
             "pce_cross_truncation": float(self.pce.cross_truncation),
             "pce_loo_rmse_deg": float(self.pce.loo_rmse),
             "saltelli_stopped_by": self.saltelli.stopped_by,
+            "saltelli_tol": self.config.saltelli_tol,
             "indices": {
                 row.input: {
                     "pce_S1": row.pce_S1, "pce_ST": row.pce_ST,
@@ -188,7 +335,8 @@ class UQFoldResult:
                 for row in f.itertuples()
             },
             "pce_within_saltelli_ci": self.agreement(),
-            "mc": self.mc.to_dict() if hasattr(self.mc, "to_dict") else None,
+            "mc": self.mc.to_dict(),
+            "inputs": self.inputs_frame().to_dict(orient="records"),
             "failed": {
                 "mc": int(self.mc.n_failed), "saltelli": int(self.saltelli.n_failed),
                 "pce": int(self.pce.n_failed), "band": [int(x) for x in self.band.n_failed],
@@ -197,17 +345,30 @@ class UQFoldResult:
             "store": self.store_stats,
         }
 
+    def timing(self) -> dict:
+        """Wall time of this run, as cold (empty store) or warm (nothing computed)."""
+        return {"wall_s_cold": self.wall_s if self.timing_kind == "cold" else None,
+                "wall_s_warm": self.wall_s if self.timing_kind == "warm" else None,
+                "timing": {"kind": self.timing_kind, "stages": list(self.stages)}}
 
-def _executor(cfg: UQFoldConfig):
-    return cfg.executor
+
+def _moments(dist) -> tuple[float, float]:
+    """Mean and sd of a ``uq`` distribution (numerically, from its quantile function)."""
+    if hasattr(dist, "moments"):
+        m, sd = dist.moments()
+        return float(m), float(sd)
+    u = (np.arange(20000) + 0.5) / 20000
+    x = dist.ppf(u)
+    return float(np.mean(x)), float(np.std(x))
 
 
+# ----------------------------------------------------------------------------- run
 def fit_pce_by_loo(prob: uq.Problem, cfg: UQFoldConfig, common: dict) -> uq.PCEResult:
     """PCE on one Sobol design of ``cfg.pce_runs`` FE runs; basis chosen by LOO error.
 
-    For each hyperbolic truncation q in ``cfg.pce_truncations`` (terms with
-    ``(sum alpha_i^q)^(1/q) <= order``) ``uq.fit_pce`` picks the order by leave-one-out error;
-    the (q, order) with the lowest LOO error is kept. The fits only re-analyse the same runs.
+    For each hyperbolic truncation q in ``cfg.pce_truncations`` ``uq.fit_pce`` picks the order
+    by leave-one-out error; the (q, order) with the lowest LOO error is kept. The fits only
+    re-analyse the same runs.
     """
     rng = np.random.default_rng(cfg.seed + 2)
     design = uq.make_design(prob, cfg.pce_runs, design="sobol", seed=rng)
@@ -220,84 +381,95 @@ def fit_pce_by_loo(prob: uq.Problem, cfg: UQFoldConfig, common: dict) -> uq.PCER
 
 
 def run(config: UQFoldConfig | None = None) -> UQFoldResult:
-    """Run MC, sequential Saltelli, PCE and the thickness band; write ``config.out``."""
+    """Run MC, PCE, the Saltelli cross-check and the thickness band (writes nothing)."""
     cfg = config or UQFoldConfig()
     t0 = time.perf_counter()
-    store = uq.SQLiteStore(cfg.store) if cfg.store is not None else None
+    store = None
     if cfg.store is not None:
         Path(cfg.store).parent.mkdir(parents=True, exist_ok=True)
+        store = uq.SQLiteStore(cfg.store)
     mid = model_id()
-    ours = (mid, mid + ":scatter")
-
-    def stored() -> int:
-        if store is None:
-            return 0
-        per = store.stats().per_model
-        return sum(sum(per.get(m, (0, 0))) for m in ours)
-
-    n_before = stored()
-    prob = problem(cfg.inputs)
-    common = {"store": store, "executor": _executor(cfg), "progress": cfg.progress,
-              "model_id": mid}
-    mc_eval = uq.evaluate(fold, uq.make_design(prob, cfg.n_mc, design="random", seed=cfg.seed),
-                          **common)
-    mc = uq.summarize(mc_eval)
-    sal = uq.sobol(fold, prob, n_start=cfg.saltelli_n, tol=cfg.saltelli_tol,
-                   max_evals=max(cfg.saltelli_max_n, cfg.saltelli_n) * (prob.dimension + 2),
-                   seed=cfg.seed + 1, **common)
-    pc = fit_pce_by_loo(prob, cfg, common)
-    bd = uq.band(fold_with_scatter, band_problem(), "h_gel_target", cfg.band_values,
-                 n=cfg.band_n, seed=cfg.seed + 3, store=store, executor=_executor(cfg),
-                 progress=cfg.progress, model_id=mid + ":scatter")
-    stats = None
+    n_before = _stored(store, mid)
+    prob = problem(cfg.inputs, cfg.correlation)
+    bar = StudyProgress("uq_fold", cfg.planned_runs(), enabled=cfg.progress)
+    common = {"store": store, "executor": cfg.executor, "progress": bar, "model_id": mid}
+    try:
+        with bar.stage(f"Monte Carlo {cfg.n_mc} runs", cfg.n_mc) as st:
+            mc_eval = uq.evaluate(fold, uq.make_design(prob, cfg.n_mc, design="random",
+                                                       seed=cfg.seed), **common)
+            st.update(from_store=mc_eval.n - mc_eval.n_computed, failed=mc_eval.n_failed)
+        mc = uq.summarize(mc_eval)
+        with bar.stage(f"PCE {cfg.pce_runs} runs", cfg.pce_runs) as st:
+            pc = fit_pce_by_loo(prob, cfg, common)
+            st.update(failed=int(pc.n_failed))
+        n_sal = max(cfg.saltelli_max_n, cfg.saltelli_n) * (prob.dimension + 2)
+        label = f"Saltelli N={cfg.saltelli_n}..{max(cfg.saltelli_max_n, cfg.saltelli_n)}"
+        with bar.stage(label, n_sal) as st:
+            sal = uq.sobol(fold, prob, n_start=cfg.saltelli_n, tol=cfg.saltelli_tol,
+                           max_evals=n_sal, seed=cfg.seed + 1, **common)
+            st.update(runs=int(sal.n_evals), failed=int(sal.n_failed))
+        n_band = len(cfg.band_values) * cfg.band_n
+        with bar.stage(f"band {len(cfg.band_values)} x {cfg.band_n} runs", n_band) as st:
+            bd = uq.band(fold_with_scatter, band_problem(cfg.inputs), "h_gel_target",
+                         cfg.band_values, n=cfg.band_n, seed=cfg.seed + 3, store=store,
+                         executor=cfg.executor, progress=bar, model_id=mid + ":scatter")
+            st.update(failed=int(np.sum(bd.n_failed)))
+    finally:
+        bar.close()
     wall = time.perf_counter() - t0
-    timing = None
+    stats, kind = None, None
     if store is not None:
-        st = store.stats()
-        n_after = stored()
-        stats = {"n_ok": st.n_ok, "n_failed": st.n_failed,
-                 "per_model": {k: list(v) for k, v in st.per_model.items()},
+        st_ = store.stats()
+        n_after = _stored(store, mid)
+        stats = {"n_ok": st_.n_ok, "n_failed": st_.n_failed,
+                 "per_model": {k: list(v) for k, v in st_.per_model.items()},
                  "stored_before_run": n_before, "computed_this_run": n_after - n_before}
         # a run from an empty store is a cold timing, one that computed nothing a warm one
         kind = "cold" if n_before == 0 else ("warm" if n_after == n_before else None)
-        if kind:
-            prov = provenance()
-            timing = {f"wall_s_{kind}": wall,
-                      "timing": {kind: {"code_version": prov["code_version"],
-                                        "created": prov["created"], "store": str(cfg.store)}}}
-    res = UQFoldResult(cfg, mc, mc_eval, sal, pc, bd, wall, stats)
-    if cfg.out is not None:
-        write(res, Path(cfg.out), timing)
-    return res
+        if kind == "warm":
+            bar.note("every evaluation came from the run store (warm run)")
+    prov = provenance({**_config_dict(cfg), "model_id": mid}, seed=cfg.seed)
+    return UQFoldResult(cfg, mc, mc_eval, sal, pc, bd, wall, stats, kind, tuple(bar.lines),
+                        prov)
 
 
+def _stored(store, mid: str) -> int:
+    if store is None:
+        return 0
+    per = store.stats().per_model
+    return sum(sum(per.get(m, (0, 0))) for m in (mid, mid + ":scatter"))
+
+
+def _config_dict(cfg: UQFoldConfig) -> dict:
+    out = {}
+    for f in fields(cfg):
+        v = getattr(cfg, f.name)
+        if f.name == "inputs":
+            v = [asdict(s) for s in v]
+        elif not isinstance(v, int | float | str | bool | tuple | None):
+            v = str(v)
+        out[f.name] = v
+    return out
+
+
+# ----------------------------------------------------------------------------- write
 def _json_default(o):
     if isinstance(o, np.ndarray):
         return o.tolist()
     if isinstance(o, np.generic):
         return o.item()
-    if isinstance(o, Path):
-        return str(o)
     return str(o)
 
 
-def write(res: UQFoldResult, out: Path, timing: dict | None = None) -> None:
-    """Write CSVs, figures and ``summary.json`` (keeping earlier cold/warm timings)."""
+def write(res: UQFoldResult, out: Path, figures: bool = True) -> Path:
+    """Write CSVs, figures and ``summary.json`` of ``res`` to ``out`` (only from ``res``)."""
+    from .uq_plots import plot_band, plot_mc_hist, plot_sobol
+
+    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    summary_path = out / "summary.json"
-    old = json.loads(summary_path.read_text()) if summary_path.exists() else {}
-    summ = res.summary()
-    summ["wall_s_cold"] = old.get("wall_s_cold")
-    summ["wall_s_warm"] = old.get("wall_s_warm")
-    summ["timing"] = old.get("timing", {})
-    if timing:
-        summ.update({k: v for k, v in timing.items() if k.startswith("wall_s_")})
-        summ["timing"] = {**summ["timing"], **timing.get("timing", {})}
-    cfg = {f.name: getattr(res.config, f.name) for f in fields(res.config)}
-    cfg = {k: (v if isinstance(v, int | float | str | bool | tuple | None) else str(v))
-           for k, v in cfg.items()}
-    summ["provenance"] = provenance({**cfg, "model_id": model_id()}, seed=res.config.seed)
+    summ = {**res.summary(), **res.timing(), "provenance": res.provenance}
     res.indices_frame().to_csv(out / "sobol.csv", index=False)
+    res.inputs_frame().to_csv(out / "inputs.csv", index=False)
     res.band.to_frame().reset_index().to_csv(out / "band.csv", index=False)
     mc_rows = pd.DataFrame(res.mc_eval.inputs, columns=list(res.mc_eval.names))
     mc_rows["angle_deg"] = res.mc_eval.outputs
@@ -305,75 +477,24 @@ def write(res: UQFoldResult, out: Path, timing: dict | None = None) -> None:
     mc_rows["error"] = list(res.mc_eval.error_messages)
     mc_rows.to_csv(out / "mc_samples.csv", index=False)
     res.mc.to_frame().to_csv(out / "mc.csv", index=False)
-    summary_path.write_text(json.dumps(summ, indent=2, default=_json_default))
-    _figures(res, out)
-
-
-def _figures(res: UQFoldResult, out: Path) -> None:
-    f = res.indices_frame()
-    x = np.arange(len(f))
-    fig, axs = plt.subplots(1, 2, figsize=(10, 3.6), sharey=True)
-    for ax, idx in zip(axs, ("S1", "ST"), strict=True):
-        ax.bar(x - 0.2, f[f"saltelli_{idx}"], 0.4, yerr=f[f"saltelli_{idx}_ci"],
-               label=f"Saltelli ({res.saltelli.n_evals} runs)", capsize=3)
-        ax.bar(x + 0.2, f[f"pce_{idx}"], 0.4, yerr=f[f"pce_{idx}_ci"],
-               label=f"PCE ({res.pce.n_evals} runs)", capsize=3)
-        ax.set_xticks(x, f["input"], rotation=30)
-        ax.set_title(f"{idx} (95 % CI)")
-    axs[0].set_ylabel("Sobol index")
-    axs[0].legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "sobol.png", dpi=110)
-    plt.close(fig)
-
-    b = res.band.to_frame().reset_index()
-    fig, ax = plt.subplots(figsize=(5.5, 3.8))
-    sv = b[res.band.sweep_name]
-    qcols = [c for c in b.columns if c.startswith("q")]
-    if len(qcols) >= 3:
-        ax.fill_between(sv, b[qcols[0]], b[qcols[-1]], alpha=0.3, label="5-95 %")
-        ax.plot(sv, b[qcols[len(qcols) // 2]], "k-", label="median")
-    ax.plot(sv, b["mean"], "C1--", label="mean")
-    ax.fill_between(sv, b["mean"] - b["sd"], b["mean"] + b["sd"], alpha=0.2, color="C1",
-                    label="mean +/- sd")
-    ax.set_xlabel("target gel thickness h_gel (mm)")
-    ax.set_ylabel("fold angle (deg)")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "band.png", dpi=110)
-    plt.close(fig)
-
-    fig, ax = plt.subplots(figsize=(5, 3.5))
-    y = np.asarray(res.mc_eval.outputs, dtype=float)
-    ax.hist(y[np.isfinite(y)], bins=30, color="C0", alpha=0.8)
-    ax.set_xlabel("fold angle (deg)")
-    ax.set_ylabel("count")
-    ax.set_title(f"Monte Carlo, n = {res.config.n_mc}")
-    fig.tight_layout()
-    fig.savefig(out / "mc_hist.png", dpi=110)
-    plt.close(fig)
+    (out / "summary.json").write_text(json.dumps(summ, indent=2, default=_json_default))
+    if figures:
+        plot_sobol(res, out / "sobol.png")
+        plot_band(res.band, out / "band.png")
+        plot_mc_hist(res, out / "mc_hist.png")
+    return out
 
 
 def bench(config: UQFoldConfig | None = None) -> dict:
-    """Measure the study from an empty store and then warm; write both into summary.json."""
+    """Wall time of the study from an empty store, then warm (nothing written)."""
     import tempfile
 
     cfg = config or UQFoldConfig()
     with tempfile.TemporaryDirectory() as tmp:
-        cold_cfg = replace(cfg, store=Path(tmp) / "cold.sqlite", out=None)
-        t0 = time.perf_counter()
-        run(cold_cfg)
-        cold = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        res = run(cold_cfg)
-        warm = time.perf_counter() - t0
-    stamp = {"code_version": provenance()["code_version"],
-             "created": provenance()["created"]}
-    timing = {"wall_s_cold": cold, "wall_s_warm": warm,
-              "timing": {"cold": stamp, "warm": stamp}}
-    if cfg.out is not None:
-        write(res, Path(cfg.out), timing)
-    return timing
+        cold_cfg = replace(cfg, store=Path(tmp) / "cold.sqlite")
+        cold = run(cold_cfg)
+        warm = run(cold_cfg)
+    return {"wall_s_cold": cold.wall_s, "wall_s_warm": warm.wall_s}
 
 
 if __name__ == "__main__":
@@ -386,5 +507,4 @@ if __name__ == "__main__":
     if a.bench:
         print(json.dumps(bench(), indent=2))
     else:
-        r = run()
-        print(json.dumps(r.summary(), indent=2, default=_json_default)[:3000])
+        print(json.dumps(run().summary(), indent=2, default=_json_default)[:3000])

@@ -1,6 +1,7 @@
 """The foldq command line: output contract, exit status and one-line errors."""
 
 import json
+from pathlib import Path
 
 import pytest
 from conftest import tiny_uq_fold_toml
@@ -112,8 +113,9 @@ def _numbers(summary: dict) -> dict:
     return {k: v for k, v in summary.items() if k not in ("wall_s", "store")}
 
 
-def test_study_on_a_dask_cluster_then_serial_from_the_store(capsys, tmp_path):
+def test_study_on_a_dask_cluster_then_serial_from_the_store(capsys, tmp_path, monkeypatch):
     distributed = pytest.importorskip("distributed")
+    monkeypatch.chdir(tmp_path)  # the config's relative out / store are under the cwd
     cfg = tmp_path / "tiny.toml"
     cfg.write_text(TINY)
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
@@ -167,3 +169,32 @@ def test_diagnose_json_contract_and_written_summary(capsys, tmp_path):
     for name in ("summary.json", "summary.txt", "candidates.csv", "baseline.csv"):
         assert (tmp_path / "out" / name).exists(), name
     assert json.loads((tmp_path / "out" / "summary.json").read_text())["n_samples"] == 3
+
+
+def test_diagnose_run_from_another_folder_writes_there(capsys, tmp_path, monkeypatch):
+    """No --out: ./foldq-results/discrepancy_<stem>/ under the working directory, and a
+    relative CSV path is read from the working directory."""
+    work = tmp_path / "elsewhere"
+    work.mkdir()
+    (work / "mine.csv").write_text("sample,h_gel,h_pdms,angle_deg\n1,0.923,0.492,52.4\n"
+                                   "2,0.779,0.473,48.1\n3,0.586,0.369,64.0\n")
+    monkeypatch.chdir(work)
+    rc, out, err = run(capsys, "diagnose", "mine.csv", "--mechanisms", "swelling_scale",
+                       "--grid-points", "4", "--n-perm", "99", "--n-boot", "20",
+                       "--executor", "serial", "--quiet")
+    assert rc == 0, err
+    where = work / "foldq-results" / "discrepancy_mine"
+    assert (where / "summary.json").is_file()
+    assert str(where) in out
+    assert sorted(p.name for p in work.iterdir()) == ["foldq-results", "mine.csv"]
+
+
+def test_bundled_configs_write_under_the_working_directory(tmp_path, monkeypatch):
+    from foldq.studies import config
+
+    monkeypatch.chdir(tmp_path)
+    for name in ("uq_fold", "uq_fold_smoke", "paper", "discrepancy_paper"):
+        spec = config.load(name)
+        assert spec.out is not None and spec.out.is_relative_to(tmp_path), name
+        store = getattr(spec.config, "store", None)
+        assert store is None or Path(store).is_relative_to(tmp_path), name

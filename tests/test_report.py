@@ -1,8 +1,10 @@
-"""The report at smoke size: every section, tables, embedded figures, caching, Chromium."""
+"""The report at smoke size: every section rendered from result objects, the reader's
+summary, caveats, input table, MC summary, figures, the result cache, Chromium."""
 
 from __future__ import annotations
 
 import base64
+import html
 import json
 import re
 import time
@@ -11,16 +13,16 @@ from dataclasses import replace
 
 import pytest
 from foldq.studies import report
-from foldq.studies.report import ReportConfig
+from foldq.studies.report import ReportConfig, cache
 
-SECTION_IDS = ("reproduction", "fold-figures", "band", "sobol", "pce", "discrepancy",
-               "speed", "provenance")
+SECTION_IDS = ("summary", "reproduction", "bar", "fold-figures", "uq-inputs", "mc", "band",
+               "sobol", "pce", "discrepancy", "speed", "provenance")
 PNG = b"\x89PNG\r\n\x1a\n"
 
 
 @pytest.fixture(scope="module")
 def smoke(tmp_path_factory):
-    """The smoke report run twice into one folder: cold, then warm (caches and store)."""
+    """The smoke report run twice into one folder: cold, then warm (cache and store)."""
     out = tmp_path_factory.mktemp("report")
     cfg = ReportConfig.smoke_size(out)
     with warnings.catch_warnings():
@@ -28,14 +30,23 @@ def smoke(tmp_path_factory):
         t0 = time.perf_counter()
         cold = report.run(cfg)
         t_cold = time.perf_counter() - t0
+        html_cold = cold.path.read_text()
         warm = report.run(cfg)
         t_warm = time.perf_counter() - t0 - t_cold
-    return {"out": out, "cold": cold, "warm": warm, "t_cold": t_cold, "t_warm": t_warm,
-            "html": cold.path.read_text(), "html_warm": warm.path.read_text()}
+    return {"out": out, "cfg": cfg, "cold": cold, "warm": warm, "t_cold": t_cold,
+            "t_warm": t_warm, "html": html_cold, "html_warm": warm.path.read_text()}
 
 
 def _images(page: str) -> list[str]:
     return re.findall(r"<img\b[^>]*>", page)
+
+
+def _section(page: str, sid: str) -> str:
+    return re.search(rf'<section id="{sid}">.*?</section>', page, re.S).group(0)
+
+
+def _text(fragment: str) -> str:
+    return html.unescape(re.sub(r"<[^>]+>", " ", fragment))
 
 
 def test_every_section_table_and_figure(smoke):
@@ -43,97 +54,116 @@ def test_every_section_table_and_figure(smoke):
     assert page.startswith("<!doctype html>") and page.rstrip().endswith("</html>")
     for sid in SECTION_IDS:
         assert f'<section id="{sid}">' in page, sid
-    # no section failed and nothing is fetched from outside the page
     assert 'class="error"' not in page
     assert not re.search(r'(src|href)="(https?:|file:|//)', page)
-    # tables: reproduction (paper | foldq | gap), Sobol with both methods, the others
-    assert page.count("<table") >= 10
-    repro = "".join(re.findall(r'<table class="repro">.*?</table>', page, re.S))
-    assert "<th>paper</th><th>foldq</th><th>gap</th>" in repro
-    assert "theta_t" in repro and "sample2_theta_avg" in repro
-    sobol = re.search(r'<section id="sobol">.*?</section>', page, re.S).group(0)
-    assert "Saltelli" in sobol and "PCE" in sobol and "FE runs" in sobol and "±" in sobol
-    pce = re.search(r'<section id="pce">.*?</section>', page, re.S).group(0)
-    assert "LOO error" in pce and "order" in pce
-    disc = re.search(r'<section id="discrepancy">.*?</section>', page, re.S).group(0)
-    assert "Verdict" in disc and "Gain" in disc
-    # every figure is a non-empty, decodable PNG data URI
+    # the summary comes first and says what the model predicts and which inputs matter
+    assert page.index('id="summary"') < page.index('id="reproduction"')
+    summ = _text(_section(page, "summary"))
+    assert "predicts a fold angle of" in summ and "Inputs that matter most" in summ
+    assert "reproduction bar" in summ and "RMSE" in summ and "Caveats" in summ
+    # human labels, no internal keys
+    repro = _text(_section(page, "reproduction"))
+    assert "sample 2: fold angle, avg E (22 kPa) (deg)" in repro
+    for internal in ("error_min[1]", "free_swelling[secant]", "drop_last", "sample2_theta_avg"):
+        assert internal not in repro, internal
+    assert not re.search(r">-0<", page)
+    # one plain sentence under every table
+    for sid in ("reproduction", "bar", "uq-inputs", "mc", "band", "sobol", "pce",
+                "discrepancy", "speed"):
+        assert 'class="caption"' in _section(page, sid) or "<figcaption>" in _section(page, sid)
+    # every figure is a decodable PNG data URI
     for sid in ("fold-figures", "band", "sobol", "discrepancy"):
-        sec = re.search(rf'<section id="{sid}">.*?</section>', page, re.S).group(0)
-        assert _images(sec), f"no figure in section {sid}"
-    imgs = _images(page)
-    for tag in imgs:
+        assert _images(_section(page, sid)), f"no figure in section {sid}"
+    for tag in _images(page):
         m = re.search(r'src="data:image/png;base64,([A-Za-z0-9+/=]+)"', tag)
-        assert m, tag[:120]
-        assert base64.b64decode(m.group(1)).startswith(PNG)
-    # provenance: code version, packages, seeds, run-store statistics, wall time
+        assert m and base64.b64decode(m.group(1)).startswith(PNG)
+    # provenance
     prov = smoke["cold"].provenance
-    assert prov["code_version"] and prov["packages"]["numpy"]
+    assert prov["code_version"] and prov["packages"]["numpy"] and prov["model_id"]
     assert set(prov["seeds"]) >= {"paper", "uq", "discrepancy"}
     assert prov["run_store"]["n_ok"] > 0 and prov["wall_s"] > 0
-    shown = re.search(r"<pre id='provenance-json'>(.*?)</pre>", page, re.S).group(1)
-    assert json.loads(shown.replace("&quot;", '"').replace("&#x27;", "'")
-                      .replace("&lt;", "<").replace("&gt;", ">").replace("&amp;", "&"))
-    # the smoke report writes only into its folder, and takes no screenshot
     assert smoke["cold"].screenshot is None and not (smoke["out"] / "report.png").exists()
 
 
-def test_cache_key_is_deterministic(smoke):
-    cfg = ReportConfig.smoke_size(smoke["out"])
-    assert report._paper_key(cfg) == report._paper_key(cfg)
-    assert report._paper_key(cfg) != report._paper_key(replace(cfg, smoke=False))
-    dcfg = report._discrepancy_config(cfg)
-    assert report._discrepancy_key(dcfg) == report._discrepancy_key(replace(dcfg, store=None))
-    assert report._discrepancy_key(dcfg) != report._discrepancy_key(replace(dcfg, seed=1))
+def test_input_table_and_mc_summary_match_the_result(smoke):
+    page = smoke["html"]
+    inputs = _text(_section(page, "uq-inputs"))
+    for name in ("h_gel", "h_pdms", "E_gel", "E_pdms", "nu_gel", "swelling_strain"):
+        assert name in inputs
+    assert "truncnormal(" in inputs and "fitted to (0.923, 0.779" in inputs
+    mc = _text(_section(page, "mc"))
+    assert "mean" in mc and "standard deviation" in mc and "95 % quantile" in mc
+    shown = json.loads((smoke["out"] / "uq" / "summary.json").read_text())["mc"]
+    assert f"{shown['mean'][0]:.4g}" in mc  # the table shows the study's own numbers
 
 
-def test_warm_rerun_reuses_caches(smoke):
+def test_caveats_beside_the_verdict(smoke):
+    disc = _text(_section(smoke["html"], "discrepancy"))
+    assert "Verdict:" in disc and "How strong is this?" in disc
+    assert "Based on 5 samples." in disc
+    assert "4 of the 5 experimental angles are reconstructed" in disc
+    assert "hypothesis to test" in disc
+
+
+def test_warm_rerun_reuses_the_cache_and_keeps_the_cold_time(smoke):
     cold, warm = smoke["cold"], smoke["warm"]
-    assert not cold.status("paper").cached and not cold.status("discrepancy").cached
+    assert not any(s.cached for s in cold.sections)
     if any(warm.status(s).cache_key != cold.status(s).cache_key
            for s in ("paper", "discrepancy")):
         pytest.skip("model or study sources were edited while the test ran (keys changed)")
     assert warm.status("paper").cached and warm.status("discrepancy").cached
-    assert warm.status("paper").cache_key == cold.status("paper").cache_key
     assert warm.provenance["studies"]["uq"]["store"]["computed_this_run"] == 0
     assert smoke["t_warm"] < 0.5 * smoke["t_cold"]
-    for sid in SECTION_IDS:
-        assert f'<section id="{sid}">' in smoke["html_warm"]
-    stamped = json.loads((smoke["out"] / "paper" / "summary.json").read_text())
-    assert stamped["provenance"]["report_cache"]["key"] == warm.status("paper").cache_key
+    timing = json.loads((smoke["out"] / "report_timing.json").read_text())
+    assert timing["cold"]["wall_s"] == pytest.approx(cold.wall_s)
+    assert timing["warm"]["wall_s"] == pytest.approx(warm.wall_s)
+    assert len(timing["cold"]["load_average"]) == 6
+    assert "cold run (empty store and cache)" in smoke["html_warm"]
+    # the warm page renders the same numbers from the cached result objects
+    for sid in ("reproduction", "bar", "discrepancy"):
+        assert _section(smoke["html_warm"], sid) == _section(smoke["html"], sid), sid
 
 
-def test_sections_subset_force_and_stale_key(smoke, monkeypatch):
-    out = smoke["out"]
+def test_cache_key_follows_model_identity_config_and_data(smoke, tmp_path, monkeypatch):
+    from foldq.studies import provenance
+    from foldq.studies.report import runner
+
+    cfg = smoke["cfg"]
+    pc = runner.paper_config(cfg)
+    k = cache.key("paper", pc)
+    assert k == cache.key("paper", pc)
+    assert k != cache.key("paper", replace(pc, sweep_points=4))
+    dcfg = runner.discrepancy_config(cfg)
+    assert cache.key("discrepancy", dcfg) == cache.key("discrepancy", replace(dcfg, store=None))
+    assert cache.key("discrepancy", dcfg) != cache.key("discrepancy", replace(dcfg, seed=1))
+    # the same model identity as the run store: an edited model file changes both
+    monkeypatch.setattr(provenance, "model_store_id", lambda tag="": "other+000")
+    monkeypatch.setattr(cache, "model_store_id", lambda tag="": "other+000")
+    assert cache.key("paper", pc) != k
+    cache.save(tmp_path, "paper", k, {"x": 1})
+    assert cache.load(tmp_path, "paper", k) == {"x": 1}
+    assert cache.load(tmp_path, "paper", "stale") is None
+
+
+def test_sections_subset_and_force(smoke, monkeypatch):
+    from foldq.studies.report import runner
+
     calls = []
+    real = runner._run_paper
 
-    def fake_run_paper(paper_config, folder, key):  # the real one takes ~40 s at smoke size
-        calls.append(key)
-        report._stamp(folder / "summary.json", key, 0.0)
-        return 0.0
+    def counting(pc):
+        calls.append(pc)
+        return real(pc)
 
-    monkeypatch.setattr(report, "_run_paper", fake_run_paper)
-    cfg = ReportConfig.smoke_size(out, sections=("paper",), parallel=False)
-    # start from a valid cache (independent of edits to the sources since the smoke run)
-    report._stamp(out / "paper" / "summary.json", report._paper_key(cfg), 0.0)
+    monkeypatch.setattr(runner, "_run_paper", counting)
+    cfg = replace(smoke["cfg"], sections=("paper",), parallel=False)
     res = report.run(cfg)
     page = res.path.read_text()
     assert '<section id="reproduction">' in page and '<section id="sobol">' not in page
-    assert res.status("paper").cached and not calls
-    key = res.status("paper").cache_key
-    # force re-runs a valid cache
-    res = report.run(replace(cfg, force=("paper",)))
-    assert not res.status("paper").cached and calls == [key]
-    # a stamp that differs from the current key (edited model source, other config) re-runs
-    summ = out / "paper" / "summary.json"
-    d = json.loads(summ.read_text())
-    d["provenance"]["report_cache"]["key"] = "stale"
-    summ.write_text(json.dumps(d))
-    res = report.run(cfg)
-    assert not res.status("paper").cached and calls == [key, key]
-    # and so does a missing figure
-    (out / "paper" / "fold_vs_thickness.png").unlink()
-    assert not report._cache_valid(out / "paper", report.PAPER_FILES, key)
+    if res.status("paper").cached:
+        assert not calls
+        res = report.run(replace(cfg, force=("paper",)))
+    assert not res.status("paper").cached and len(calls) == 1
 
 
 def test_config_validation():
@@ -145,10 +175,19 @@ def test_config_validation():
         ReportConfig(sections="paper")
 
 
+def test_default_output_is_under_the_working_directory(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    cfg = ReportConfig()
+    assert cfg.results == tmp_path / "foldq-results"
+    assert cfg.store == tmp_path / ".foldq-runs" / "foldq.sqlite"
+    assert cfg.cache_dir == tmp_path / ".foldq-runs" / "report-cache"
+
+
 @pytest.mark.browser
 @pytest.mark.skipif(report.find_chromium() is None, reason="no Chromium installed")
 def test_report_in_headless_chromium(smoke):
-    page = smoke["out"] / "browser.html"  # the cold page (other tests rewrite report.html)
+    """What a reader sees: caveat text, the input table, the MC summary, every image."""
+    page = smoke["out"] / "browser.html"
     page.write_text(smoke["html"])
     dom = report.chromium_dump_dom(page)
     body = re.search(r"<body[^>]*>", dom).group(0)
@@ -156,7 +195,11 @@ def test_report_in_headless_chromium(smoke):
     assert 'data-images-ok="true"' in body, body
     assert f'data-images-loaded="{n}"' in body and f'data-images-total="{n}"' in body
     assert dom.count("<table") == smoke["html"].count("<table")
-    for sid in SECTION_IDS:
-        assert f'id="{sid}"' in dom
-    shot = report.chromium_screenshot(page, smoke["out"] / "browser.png")  # tmp dir only
+    text = _text(dom)
+    assert "How strong is this?" in text and "reconstructed from the paper's Table 2" in text
+    inputs = _text(re.search(r'<section id="uq-inputs">.*?</section>', dom, re.S).group(0))
+    assert "distribution" in inputs and "E_gel" in inputs and "kPa" in inputs
+    mc = _text(re.search(r'<section id="mc">.*?</section>', dom, re.S).group(0))
+    assert "standard deviation" in mc and "5 % quantile" in mc and "95 % CI" in mc
+    shot = report.chromium_screenshot(page, smoke["out"] / "browser.png")
     assert shot.read_bytes().startswith(PNG) and shot.stat().st_size > 10_000

@@ -44,8 +44,10 @@ measured = "good.csv"
 
 
 @pytest.fixture
-def work(tmp_path):
-    """A folder with earlier results (a sentinel file), a good CSV and a regular file."""
+def work(tmp_path, monkeypatch):
+    """A folder with earlier results (a sentinel file), a good CSV and a regular file; the
+    working directory (relative paths in configs resolve against it)."""
+    monkeypatch.chdir(tmp_path)
     (tmp_path / "results").mkdir()
     (tmp_path / "results" / "summary.json").write_bytes(SENTINEL)
     (tmp_path / "good.csv").write_text(GOOD_CSV)
