@@ -70,6 +70,14 @@ def fold(**params) -> float:
     return model.fold_angle(**params)
 
 
+def fold_rows(X: np.ndarray, names: tuple[str, ...], **fixed) -> tuple[np.ndarray, list]:
+    """Batch form of :func:`fold` for ``uq.Batch``: every row of ``X`` in one process, each
+    solve warm-started from the nearest solved row (``model.solve_batch``; agrees with the
+    from-rest :func:`fold` to about 1e-7 deg). Returns angles (NaN: failed) and reasons."""
+    r = model.solve_batch(np.asarray(X, dtype=float), names, fixed, warm=True)
+    return r.angle_deg, [x or None for x in r.reason]
+
+
 def fold_with_scatter(h_gel_target: float, dh_gel: float = 0.0, dh_pdms: float = 0.0,
                       h_pdms_target: float = 0.4, **params) -> float:
     """Fold angle at a *target* thickness plus printing scatter (mm)."""
@@ -148,25 +156,23 @@ def preset_inputs(name: str = "printed") -> tuple[InputSpec, ...]:
 
 def problem(inputs: str | tuple[InputSpec, ...] = "printed",
             correlation: tuple[tuple[str, str, float], ...] = ()) -> uq.Problem:
-    """The fold-angle UQ problem of a preset name or of explicit :class:`InputSpec` s."""
+    """The fold-angle UQ problem of a preset name or of explicit :class:`InputSpec` s.
+
+    ``correlation`` pairs ``(a, b, r)`` become a :class:`uq.GaussianCopula` of the named
+    inputs (normal scores correlated by ``r``; other inputs independent).
+    """
     specs = preset_inputs(inputs) if isinstance(inputs, str) else tuple(inputs)
-    kw: dict[str, Any] = {}
+    copula = None
     if correlation:
-        kw["correlation"] = _correlation_matrix(specs, correlation)
-    return uq.Problem(inputs=tuple(s.to_input() for s in specs), **kw)
+        from foldq.uq.distributions import GaussianCopula
 
-
-def _correlation_matrix(specs, pairs) -> np.ndarray:
-    import inspect
-
-    if "correlation" not in inspect.signature(uq.Problem).parameters:
-        raise ValueError("correlation: this version of foldq.uq has independent inputs only")
-    names = [s.name for s in specs]
-    c = np.eye(len(names))
-    for a, b, r in pairs:
-        i, j = names.index(a), names.index(b)
-        c[i, j] = c[j, i] = r
-    return c
+        names = list(dict.fromkeys(n for a, b, _ in correlation for n in (a, b)))
+        c = np.eye(len(names))
+        for a, b, r in correlation:
+            i, j = names.index(a), names.index(b)
+            c[i, j] = c[j, i] = r
+        copula = GaussianCopula(tuple(names), c)
+    return uq.Problem(inputs=tuple(s.to_input() for s in specs), copula=copula)
 
 
 def band_problem(inputs: tuple[InputSpec, ...] | None = None) -> uq.Problem:
@@ -209,6 +215,10 @@ class UQFoldConfig:
         SQLite run store (default ``./.foldq-runs/foldq.sqlite``); None: no store.
     progress : bool
         Overall bar and stage lines on stderr.
+    batch : bool
+        Solve the Monte Carlo, PCE and Saltelli designs as batches with warm starts
+        (:func:`fold_rows`, about 2-3x faster; store id ``<model id>:batch``); False: every
+        point from rest (:func:`fold`).
     """
 
     inputs: tuple[InputSpec, ...] = field(default_factory=lambda: preset_inputs("printed"))
@@ -228,6 +238,7 @@ class UQFoldConfig:
     executor: Any = None
     store: Path | None = field(default_factory=default_store)
     progress: bool = True
+    batch: bool = True
 
     def __post_init__(self):
         import inspect
@@ -244,6 +255,11 @@ class UQFoldConfig:
             if not -1.0 < r < 1.0 or a == b:
                 raise ValueError(f"correlation: ({a}, {b}) must be two inputs with -1 < r < 1,"
                                  f" got {r!r}")
+        if self.correlation:
+            raise ValueError("correlation: the study's Sobol indices (PCE and Saltelli) need "
+                             "independent inputs; for dependent inputs use "
+                             "uq_fold.problem(inputs, correlation) with uq.monte_carlo and "
+                             "uq.shapley from Python")
         # uq.pce fits order 1 (1 + d terms) only with oversampling x that many runs
         over = inspect.signature(uq.pce).parameters["oversampling"].default
         need = math.ceil(over * (len(names) + 1))
@@ -363,7 +379,8 @@ def _moments(dist) -> tuple[float, float]:
 
 
 # ----------------------------------------------------------------------------- run
-def fit_pce_by_loo(prob: uq.Problem, cfg: UQFoldConfig, common: dict) -> uq.PCEResult:
+def fit_pce_by_loo(prob: uq.Problem, cfg: UQFoldConfig, common: dict,
+                   f=None) -> uq.PCEResult:
     """PCE on one Sobol design of ``cfg.pce_runs`` FE runs; basis chosen by LOO error.
 
     For each hyperbolic truncation q in ``cfg.pce_truncations`` ``uq.fit_pce`` picks the order
@@ -372,7 +389,7 @@ def fit_pce_by_loo(prob: uq.Problem, cfg: UQFoldConfig, common: dict) -> uq.PCER
     """
     rng = np.random.default_rng(cfg.seed + 2)
     design = uq.make_design(prob, cfg.pce_runs, design="sobol", seed=rng)
-    ev = uq.evaluate(fold, design, **common)
+    ev = uq.evaluate(f or fold, design, **common)
     fits = [uq.fit_pce(prob, ev, max_order=cfg.pce_max_order, cross_truncation=q,
                        seed=cfg.seed + 2) for q in cfg.pce_truncations]
     for q, f in zip(cfg.pce_truncations, fits, strict=True):
@@ -389,23 +406,30 @@ def run(config: UQFoldConfig | None = None) -> UQFoldResult:
         Path(cfg.store).parent.mkdir(parents=True, exist_ok=True)
         store = uq.SQLiteStore(cfg.store)
     mid = model_id()
-    n_before = _stored(store, mid)
     prob = problem(cfg.inputs, cfg.correlation)
+    f, fid = fold, mid
+    if cfg.batch:
+        import functools
+
+        fid = mid + ":batch"
+        f = uq.Batch(functools.partial(fold_rows, names=prob.names), names=prob.names,
+                     model_id=fid)
+    n_before = _stored(store, mid, fid)
     bar = StudyProgress("uq_fold", cfg.planned_runs(), enabled=cfg.progress)
-    common = {"store": store, "executor": cfg.executor, "progress": bar, "model_id": mid}
+    common = {"store": store, "executor": cfg.executor, "progress": bar, "model_id": fid}
     try:
         with bar.stage(f"Monte Carlo {cfg.n_mc} runs", cfg.n_mc) as st:
-            mc_eval = uq.evaluate(fold, uq.make_design(prob, cfg.n_mc, design="random",
+            mc_eval = uq.evaluate(f, uq.make_design(prob, cfg.n_mc, design="random",
                                                        seed=cfg.seed), **common)
             st.update(from_store=mc_eval.n - mc_eval.n_computed, failed=mc_eval.n_failed)
         mc = uq.summarize(mc_eval)
         with bar.stage(f"PCE {cfg.pce_runs} runs", cfg.pce_runs) as st:
-            pc = fit_pce_by_loo(prob, cfg, common)
+            pc = fit_pce_by_loo(prob, cfg, common, f)
             st.update(failed=int(pc.n_failed))
         n_sal = max(cfg.saltelli_max_n, cfg.saltelli_n) * (prob.dimension + 2)
         label = f"Saltelli N={cfg.saltelli_n}..{max(cfg.saltelli_max_n, cfg.saltelli_n)}"
         with bar.stage(label, n_sal) as st:
-            sal = uq.sobol(fold, prob, n_start=cfg.saltelli_n, tol=cfg.saltelli_tol,
+            sal = uq.sobol(f, prob, n_start=cfg.saltelli_n, tol=cfg.saltelli_tol,
                            max_evals=n_sal, seed=cfg.seed + 1, **common)
             st.update(runs=int(sal.n_evals), failed=int(sal.n_failed))
         n_band = len(cfg.band_values) * cfg.band_n
@@ -420,7 +444,7 @@ def run(config: UQFoldConfig | None = None) -> UQFoldResult:
     stats, kind = None, None
     if store is not None:
         st_ = store.stats()
-        n_after = _stored(store, mid)
+        n_after = _stored(store, mid, fid)
         stats = {"n_ok": st_.n_ok, "n_failed": st_.n_failed,
                  "per_model": {k: list(v) for k, v in st_.per_model.items()},
                  "stored_before_run": n_before, "computed_this_run": n_after - n_before}
@@ -433,11 +457,11 @@ def run(config: UQFoldConfig | None = None) -> UQFoldResult:
                         prov)
 
 
-def _stored(store, mid: str) -> int:
+def _stored(store, mid: str, fid: str) -> int:
     if store is None:
         return 0
     per = store.stats().per_model
-    return sum(sum(per.get(m, (0, 0))) for m in (mid, mid + ":scatter"))
+    return sum(sum(per.get(m, (0, 0))) for m in {mid, fid, mid + ":scatter"})
 
 
 def _config_dict(cfg: UQFoldConfig) -> dict:
@@ -453,31 +477,24 @@ def _config_dict(cfg: UQFoldConfig) -> dict:
 
 
 # ----------------------------------------------------------------------------- write
-def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, np.generic):
-        return o.item()
-    return str(o)
-
-
 def write(res: UQFoldResult, out: Path, figures: bool = True) -> Path:
     """Write CSVs, figures and ``summary.json`` of ``res`` to ``out`` (only from ``res``)."""
+    from . import io
     from .uq_plots import plot_band, plot_mc_hist, plot_sobol
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     summ = {**res.summary(), **res.timing(), "provenance": res.provenance}
-    res.indices_frame().to_csv(out / "sobol.csv", index=False)
-    res.inputs_frame().to_csv(out / "inputs.csv", index=False)
-    res.band.to_frame().reset_index().to_csv(out / "band.csv", index=False)
+    io.write_csv(res.indices_frame(), out / "sobol.csv", root=out, index=False)
+    io.write_csv(res.inputs_frame(), out / "inputs.csv", root=out, index=False)
+    io.write_csv(res.band.to_frame().reset_index(), out / "band.csv", root=out, index=False)
     mc_rows = pd.DataFrame(res.mc_eval.inputs, columns=list(res.mc_eval.names))
     mc_rows["angle_deg"] = res.mc_eval.outputs
     mc_rows["failed"] = res.mc_eval.failed
     mc_rows["error"] = list(res.mc_eval.error_messages)
-    mc_rows.to_csv(out / "mc_samples.csv", index=False)
-    res.mc.to_frame().to_csv(out / "mc.csv", index=False)
-    (out / "summary.json").write_text(json.dumps(summ, indent=2, default=_json_default))
+    io.write_csv(mc_rows, out / "mc_samples.csv", root=out, index=False)
+    io.write_csv(res.mc.to_frame(), out / "mc.csv", root=out, index=False)
+    io.write_json(out / "summary.json", summ, root=out)
     if figures:
         plot_sobol(res, out / "sobol.png")
         plot_band(res.band, out / "band.png")
@@ -507,4 +524,6 @@ if __name__ == "__main__":
     if a.bench:
         print(json.dumps(bench(), indent=2))
     else:
-        print(json.dumps(run().summary(), indent=2, default=_json_default)[:3000])
+        from . import io
+
+        print(io.dumps_json(run().summary())[:3000])

@@ -53,8 +53,11 @@ def test_angles_are_physical_and_match_the_model(smoke_run):
     y = np.asarray(res.mc_eval.outputs, dtype=float)
     assert np.all(np.isfinite(y)) and np.all((y > 0) & (y < 180))
     assert res.mc.mean[0] == pytest.approx(y.mean())
-    params = dict(zip(res.mc_eval.names, res.mc_eval.inputs[0], strict=True))
-    assert uq_fold.fold(**params) == pytest.approx(y[0], abs=1e-9)
+    # the batch (warm-started) outputs are the from-rest model at those inputs; model.batch
+    # measured max |warm - cold| 1.6e-7 deg on 40 random rows
+    for i in (0, len(y) - 1):
+        params = dict(zip(res.mc_eval.names, res.mc_eval.inputs[i], strict=True))
+        assert uq_fold.fold(**params) == pytest.approx(y[i], abs=1e-5)
 
 
 def test_rerun_from_store_computes_nothing_and_write_does_not_merge(smoke_run):
@@ -125,3 +128,15 @@ def test_toml_input_errors_name_the_key(tmp_path, body, key):
         config.load(_toml(tmp_path, body))
     msg = str(info.value)
     assert msg.startswith("s.toml: ") and key in msg and "\n" not in msg
+
+
+def test_correlation_builds_a_copula_and_the_sobol_study_refuses_it(tmp_path):
+    from foldq import uq
+
+    prob = uq_fold.problem("printed", (("h_gel", "h_pdms", 0.8),))
+    x = uq.make_design(prob, 4000, design="random", seed=3).inputs
+    r = np.corrcoef(x[:, prob.index("h_gel")], x[:, prob.index("h_pdms")])[0, 1]
+    assert abs(r - 0.8) < 0.03  # normal-score correlation of near-normal marginals
+    with pytest.raises(config.ConfigError, match=r"correlation: .*independent inputs"):
+        config.load(_toml(tmp_path, '[inputs]\nset = "printed"\n[correlation]\n'
+                                    'pairs = [["h_gel", "h_pdms", 0.5]]\n'))
