@@ -509,7 +509,7 @@ def test_executor_api_value_errors(spec, field):
 
 
 def test_budget_api_refuses_without_allow_large_and_names_the_field():
-    cfg = uq_fold.UQFoldConfig(n_mc=2_000_000 // 2, store=None, out=None)
+    cfg = uq_fold.UQFoldConfig(n_mc=2_000_000 // 2, store=None)
     with pytest.raises(budget.BudgetError, match="design.n_mc: about"):
         budget.check("uq_fold", cfg, "serial")
     est = budget.check("uq_fold", cfg, "serial", allow_large=True)
@@ -520,7 +520,8 @@ def test_budget_api_refuses_without_allow_large_and_names_the_field():
 
 def test_bundled_full_study_is_within_the_budget():
     est = budget.check("uq_fold", uq_fold.UQFoldConfig(), "serial")
-    assert 4000 < est.runs < 10_000 and est.hours < budget.MAX_HOURS
+    # MC 512 + PCE 150 + Saltelli check up to N = 256 x 8 + band 448 = 3158 runs at most
+    assert 1000 < est.runs < 10_000 and est.hours < budget.MAX_HOURS
 
 
 # ------------------------------------------------------------------ files

@@ -134,7 +134,7 @@ def test_correlation_builds_a_copula_and_the_sobol_study_refuses_it(tmp_path):
     from foldq import uq
 
     prob = uq_fold.problem("printed", (("h_gel", "h_pdms", 0.8),))
-    x = uq.make_design(prob, 4000, design="random", seed=3).inputs
+    x = uq.make_design(prob, 4000, design="random", seed=3).values
     r = np.corrcoef(x[:, prob.index("h_gel")], x[:, prob.index("h_pdms")])[0, 1]
     assert abs(r - 0.8) < 0.03  # normal-score correlation of near-normal marginals
     with pytest.raises(config.ConfigError, match=r"correlation: .*independent inputs"):
