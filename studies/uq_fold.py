@@ -217,8 +217,11 @@ class UQFoldConfig:
         Overall bar and stage lines on stderr.
     batch : bool
         Solve the Monte Carlo, PCE and Saltelli designs as batches with warm starts
-        (:func:`fold_rows`, about 2-3x faster; store id ``<model id>:batch``); False: every
-        point from rest (:func:`fold`).
+        (:func:`fold_rows`, about 1.5-3x faster; store id ``<model id>:batch``). The default
+        False solves every point from rest (:func:`fold`): bit-identical numbers whatever
+        the store holds. With batches a run that resumes a partly filled store can differ
+        from an uninterrupted one by about 1e-7 deg (the warm starts depend on which rows are
+        solved together); the report uses batches for speed.
     """
 
     inputs: tuple[InputSpec, ...] = field(default_factory=lambda: preset_inputs("printed"))
@@ -238,7 +241,7 @@ class UQFoldConfig:
     executor: Any = None
     store: Path | None = field(default_factory=default_store)
     progress: bool = True
-    batch: bool = True
+    batch: bool = False
 
     def __post_init__(self):
         import inspect

@@ -53,11 +53,9 @@ def test_angles_are_physical_and_match_the_model(smoke_run):
     y = np.asarray(res.mc_eval.outputs, dtype=float)
     assert np.all(np.isfinite(y)) and np.all((y > 0) & (y < 180))
     assert res.mc.mean[0] == pytest.approx(y.mean())
-    # the batch (warm-started) outputs are the from-rest model at those inputs; model.batch
-    # measured max |warm - cold| 1.6e-7 deg on 40 random rows
-    for i in (0, len(y) - 1):
-        params = dict(zip(res.mc_eval.names, res.mc_eval.inputs[i], strict=True))
-        assert uq_fold.fold(**params) == pytest.approx(y[i], abs=1e-5)
+    # the stored outputs are the model at those inputs (from-rest solves by default)
+    params = dict(zip(res.mc_eval.names, res.mc_eval.inputs[0], strict=True))
+    assert uq_fold.fold(**params) == pytest.approx(y[0], abs=1e-9)
 
 
 def test_rerun_from_store_computes_nothing_and_write_does_not_merge(smoke_run):

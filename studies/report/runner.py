@@ -56,7 +56,8 @@ def uq_config(cfg: ReportConfig):
     from ..uq_fold import UQFoldConfig
 
     base = UQFoldConfig.smoke() if cfg.smoke else UQFoldConfig()
-    return replace(base, store=cfg.store, progress=not cfg.quiet and not cfg.smoke)
+    # batches with warm starts: 1.5-3x faster; numbers within ~1e-7 deg of from-rest solves
+    return replace(base, store=cfg.store, progress=not cfg.quiet and not cfg.smoke, batch=True)
 
 
 def discrepancy_config(cfg: ReportConfig):
