@@ -280,10 +280,12 @@ class PathModel:
         """Solve the cooling path for fold ``params`` (see :func:`model.defaults`).
 
         ``params["E_gel"]``, ``params["nu_gel"]`` are the 22 C values; the 45 C values come from
-        ``path``. The result's ``params`` carry the path under the key ``"path"``.
+        ``path``. The result's ``params`` carry the path under the key ``"path"``. The path is
+        the thermal analogy's incremental formulation, so ``gel_model`` defaults to
+        ``"thermal"`` here (``"field"`` raises ValueError).
         """
         path = path or self.path
-        spec = parse(params)
+        spec = parse({"gel_model": "thermal", **params})
         solver = self._solver(spec)
         fields = path_fields(solver, spec, path)
         try:
