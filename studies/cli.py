@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 import time
 from pathlib import Path
@@ -146,6 +147,9 @@ def _check_outputs(spec, labels: dict) -> None:
             check_store_file(store)
         except StoreError as exc:
             raise config.ConfigError(f"{spec.source}: {key}: {exc}") from None
+        if Path(store).is_file() and not os.access(store, os.R_OK | os.W_OK):
+            raise config.ConfigError(f"{spec.source}: {key}: {store}: run store is not "
+                                     "readable and writable (permissions)")
 
 
 def _retry_failed(spec, args) -> None:

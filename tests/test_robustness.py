@@ -898,3 +898,13 @@ def test_yes_passes_the_cost_threshold_but_not_the_caps(capsys, work, monkeypatc
     capped = _study(work, _toml(TINY, {"n_mc = 4": "n_mc = 2000000"})) + ["--yes"]
     err = (main(capped), capsys.readouterr().err)
     assert err[0] == 2 and "design.n_mc: must be <= 1,000,000" in err[1]
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root may write any file")
+def test_read_only_store_refused_before_any_solve(capsys, work):
+    path = work / "ro.sqlite"
+    uq.SQLiteStore(path).close()
+    path.chmod(0o444)
+    rc = main(_study(work, TINY) + ["--store", str(path)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "--store" in err[0] and "writable" in err[0]
