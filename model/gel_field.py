@@ -217,7 +217,9 @@ def fit_gel_field(E_gel: float = 22.0, nu_gel: float = 0.28, swelling_strain: fl
     Raises
     ------
     ValueError
-        No swelling stretch at 22 C reproduces ``nu_gel`` (the message gives the range).
+        No swelling stretch at 22 C reproduces ``nu_gel`` (the message gives the range), or
+        every candidate fit has a volume phase transition, deswelling on cooling or
+        non-positive drained moduli inside 22-45 C (the message says which).
     """
     from .materials import free_swelling_curve
 
@@ -241,9 +243,38 @@ def fit_gel_field(E_gel: float = 22.0, nu_gel: float = 0.28, swelling_strain: fl
     if ok.size == 0:
         raise ValueError(f"nu_gel = {nu_gel} is not reachable: drained nu at 22 C spans "
                          f"{np.nanmin(vals) + nu_gel:.3f}..{np.nanmax(vals) + nu_gel:.3f}")
-    i = ok[0]
-    lc = brentq(nu_gap, grid[i], grid[i + 1], xtol=1e-12)
-    return _fit_at(lc, T, ratio, E_gel, nu_gel)
+    for i in ok:
+        lc = brentq(nu_gap, grid[i], grid[i + 1], xtol=1e-12)
+        p = _fit_at(lc, T, ratio, E_gel, nu_gel)
+        why = _invalid(p, ratio[np.argmin(np.abs(T - T_COLD))])
+        if not why:
+            return p
+    raise ValueError(f"no valid field-theory fit for E_gel={E_gel}, nu_gel={nu_gel}, "
+                     f"swelling_strain={swelling_strain}: {why}")
+
+
+def _invalid(p: GelFieldParams, ratio_cold: float) -> str:
+    """Why a fit is not usable ('' if it is): one free-swelling state at every temperature in
+    [22, 45] C (no volume phase transition inside the range: the energy must stay convex along
+    the load path), swelling on cooling, positive drained moduli, the 22 C swelling met."""
+    lam = np.geomspace(1.0 + 1e-6, 20.0, 4000)
+    prev = None
+    for Tc in np.linspace(T_HOT, T_COLD, 24):
+        r = p.free_residual(lam, Tc)
+        n_roots = int(np.sum(np.sign(r[1:]) != np.sign(r[:-1])))
+        if n_roots != 1:
+            return f"{n_roots} free-swelling states at {Tc:.1f} C (phase transition in range)"
+        x = p.free_stretch(Tc)
+        if prev is not None and x < prev - 1e-12:
+            return f"the gel deswells on cooling at {Tc:.1f} C"
+        prev = x
+        E, nu = p.moduli(Tc)
+        if not (E > 0.0 and -1.0 < nu < 0.5):
+            return f"drained moduli E={E:.3g} kPa, nu={nu:.3g} at {Tc:.1f} C"
+    got = p.free_stretch(T_COLD) / p.lam_hot
+    if abs(got - ratio_cold) > 1e-3 * ratio_cold:
+        return f"22 C swelling ratio {got:.4f}, wanted {ratio_cold:.4f}"
+    return ""
 
 
 class FieldGelLaw:

@@ -111,3 +111,14 @@ def test_path_model_refuses_the_field_gel():
 
     with pytest.raises(ValueError, match="gel_model"):
         PathModel().angle(CoolingPath(n_steps=3), gel_model="field")
+
+
+def test_fit_refuses_a_volume_transition_inside_the_range():
+    """At a free swelling of 0.45 every fit that meets nu = 0.28 has three free-swelling
+    states at 45 C (a volume phase transition on the load path): refused, not solved."""
+    from foldq.model.gel_field import _invalid
+
+    with pytest.raises(ValueError, match="phase transition"):
+        fit_gel_field(22.0, 0.28, 0.45)
+    good = fit_gel_field(22.0, 0.28, 0.9016)
+    assert _invalid(good, 1.9016) == ""
