@@ -41,6 +41,7 @@ __all__ = [
     "HypothesesResult",
     "experimental_angles",
     "choose_default",
+    "load",
     "run",
     "write",
 ]
@@ -51,6 +52,9 @@ log = logging.getLogger(__name__)
 ERROR_BAR = PAPER["mean_abs_error_avg"]
 #: Relative margin by which a variant must beat the current default (README rule, step 4).
 MARGIN = 0.10
+#: The variant that is the fold model's default (README: the rule picked ``field_gel``, which
+#: was not adopted because its fit fails at low swelling strains).
+MODEL_DEFAULT = "groove"
 #: Where ``python -m foldq.studies.hypotheses`` writes (the repository's results/paper).
 RESULTS_DIR = Path(__file__).resolve().parent.parent / "results" / "paper"
 #: Speed bar (s per solve from rest) and the allowance relative to the groove in the same run.
@@ -329,7 +333,10 @@ def plot(result: HypothesesResult, path: Path) -> None:
         y = [r.get(f"theta_a[{i}]", np.nan) for i in k]
         style = "-" if r["variant"] != "beam" else ":"
         lw = 2.5 if r["chosen_default"] else 1.2
-        ax.plot(k, y, style, marker=".", lw=lw, label=f"{r['variant']}")
+        tag = " (rule's pick)" if r["chosen_default"] else ""
+        if r["variant"] == MODEL_DEFAULT:
+            tag += " (model default)"
+        ax.plot(k, y, style, marker=".", lw=lw, label=f"{r['variant']}{tag}")
     ax.set_xticks(k)
     ax.set_xlabel("printed sample")
     ax.set_ylabel("fold angle, avg E (deg)")
@@ -338,6 +345,17 @@ def plot(result: HypothesesResult, path: Path) -> None:
     fig.tight_layout()
     _io.save_figure(fig, path, dpi=120)
     plt.close(fig)
+
+
+def load(path: Path) -> HypothesesResult:
+    """A written ``hypotheses.csv`` read back (for re-plotting without solving)."""
+    df = pd.read_csv(path)
+    drop = [c for c in df.columns if c.startswith("goal_")] + ["chosen_default", "choice_reason"]
+    rows = tuple(r.to_dict() for _, r in df.drop(columns=drop).iterrows())
+    chosen = df.loc[df["chosen_default"].astype(bool), "variant"]
+    choice = {"chosen": str(chosen.iloc[0]) if len(chosen) else "",
+              "reason": str(df["choice_reason"].iloc[0]), "eligible": []}
+    return HypothesesResult(rows=rows, choice=choice, config=HypothesesConfig())
 
 
 def write(result: HypothesesResult, out: Path | None = None, figure: bool = True) -> Path:

@@ -156,3 +156,19 @@ def test_beam_row_is_the_timoshenko_ratio():
         ratio = timoshenko_curvature(hg, hp, 22.0, 2000.0, 0.9016) / k_t
         assert row[f"theta_a[{k}]"] == pytest.approx(52.0 * ratio, rel=1e-4)
     assert row["n_failed"] == 0
+
+
+def test_write_then_load_round_trips(tmp_path):
+    from foldq.studies.hypotheses import HypothesesResult, load, write
+
+    rows = tuple({"variant": v, "theta_t": 52.0, "s2_avg": s2, "n_ratios_within": n,
+                  "mean_abs_error": e, "converged_all": True, "seconds_per_solve": 0.2,
+                  "score": e / 0.058} for v, s2, n, e in (("groove", 37.5, 5, 0.2),
+                                                         ("other", 45.0, 8, 0.05)))
+    res = HypothesesResult(rows=rows, choice={"chosen": "other", "reason": "r", "eligible": []},
+                           config=HypothesesConfig(variants=(Variant("groove", ""),
+                                                             Variant("other", ""))))
+    back = load(write(res, tmp_path, figure=False))
+    assert back.choice["chosen"] == "other"
+    pd.testing.assert_frame_equal(back.to_frame(), res.to_frame(), check_dtype=False)
+    assert bool(back.to_frame().set_index("variant").loc["other", "goal_ratios"])
