@@ -345,3 +345,23 @@ def test_sparse_reaches_005_with_openturns_budget(case, n):
                       germ=bench.problem.germ_ppf(design.unit), n_bootstrap=0)
         errs.append(_max_error(res, bench.S1, bench.ST))
     assert np.median(errs) <= 0.05, errs
+
+
+def test_sparse_recovers_a_product_with_every_interaction():
+    """``prod_i (1 + x_i)``, 5 uniform inputs: interactions of every order (not tuned on).
+
+    Exact indices: each factor has mean m = 3/2 and variance v = 1/12, so
+    ``V = (m**2 + v)**5 - m**10``, ``S1 = v m**8 / V``, ``ST = v (m**2 + v)**4 / V``.
+    """
+    problem = Problem(inputs=[Input(f"x{i}", "uniform", low=0.0, high=1.0) for i in range(5)])
+    m, v = 1.5, 1.0 / 12.0
+    var = (m**2 + v) ** 5 - m**10
+    s1, st = np.full(5, v * m**8 / var), np.full(5, v * (m**2 + v) ** 4 / var)
+    errs = []
+    for seed in range(5):
+        design = make_design(problem, 50, seed=seed)
+        y = np.prod(1.0 + design.values, axis=1)
+        res = fit_pce(problem, design.values, y, germ=problem.germ_ppf(design.unit),
+                      n_bootstrap=0)
+        errs.append(_max_error(res, s1, st))
+    assert np.median(errs) <= 0.05, errs

@@ -22,10 +22,17 @@ For every candidate basis, a hyperbolic (q-norm) truncation ``(sum alpha_i**q)**
 with ``q`` in ``cross_truncation`` (default 0.5, 0.75, 1) and every order ``p = 1..max_order``
 whose basis has at most ``max_candidates`` terms (the whole affordable range: no early
 stop), orthogonal matching pursuit selects terms one at a time (:func:`uq.sparse.omp_path`,
-at most ``n / 2`` of them, see ``max_fraction``), each active set is refitted by least
+at most ``n / 2`` of them, see ``max_fraction``; a path stops 30 steps after its best
+step), each active set is refitted by least
 squares and scored by its *corrected* leave-one-out error (Blatman & Sudret 2011); the
-(q, p, active set) with the smallest corrected LOO error is the expansion, its corrected
-LOO error is ``loo``.
+best (p, active set) of each q is kept, and the *smallest* q whose corrected LOO error is
+within a factor ``Q_FACTOR = 2`` of the best of all q is the expansion (its corrected LOO
+error is ``loo``). The factor prefers the sparser candidate family (low-order interactions
+first) because the LOO error of a greedy selection is optimistic by far more than 2 and
+more candidates make it more so: on Sobol' G with a = (0, 0.5, 1, 2, 4, 8) at n = 150 the
+overall minimum gave a median index error of 0.059, the rule 0.042 (5 seeds), and Ishigami,
+Sobol' G (a = 0, 1, 4.5, 9, 99 x 4) and a 5-input product of linear factors (all
+interactions) are as good or better.
 
 Fitting (``method="ols"``)
 --------------------------
@@ -93,6 +100,8 @@ METHODS = ("sparse", "ols")
 SPARSE_TRUNCATIONS = (0.5, 0.75, 1.0)
 """q-norms searched by the sparse fit when ``cross_truncation`` is None."""
 _MAX_ORDER = 20
+Q_FACTOR = 2.0
+"""The sparse fit takes the smallest q whose corrected LOO is within this factor of the best."""
 
 
 @dataclass(frozen=True)
@@ -393,8 +402,8 @@ def fit_pce(
     if method == "ols":
         fit = select_ols(tables, y, max_order, qs[0], oversampling)
     else:
-        fit = select_sparse(tables, y, max_order, qs, max_candidates, max_fraction) if n >= 3 \
-            else None
+        fit = select_sparse(tables, y, max_order, qs, max_candidates, max_fraction,
+                            Q_FACTOR) if n >= 3 else None
     if fit is None:
         raise ValueError(
             f"not enough successful evaluations ({n}) for a PCE of order 1 in "

@@ -102,13 +102,17 @@ def sparse_one(
 
 def select_sparse(
     tables: list[np.ndarray], y: np.ndarray, max_order: int, qs: Sequence[float],
-    max_candidates: int, max_fraction: float,
+    max_candidates: int, max_fraction: float, q_factor: float = 1.0,
 ) -> Fit | None:
-    """OMP with corrected LOO over every (q, order) candidate basis of affordable size."""
+    """OMP with corrected LOO over every (q, order) candidate basis of affordable size.
+
+    The best fit of each q-norm is kept; the smallest q whose corrected LOO error is within
+    ``q_factor`` of the best of all q is chosen (``q_factor = 1``: the overall best).
+    """
     d = len(tables)
-    best: Fit | None = None
+    best_q: dict[float, Fit] = {}
     order_loo: dict[int, float] = {}
-    for q in qs:
+    for q in sorted(qs):
         for order in range(1, max_order + 1):
             cand = multi_indices(d, order, q)
             if cand.shape[0] > max_candidates:
@@ -118,13 +122,15 @@ def select_sparse(
                 continue
             idx, coef, loo = got
             order_loo[order] = min(order_loo.get(order, math.inf), loo)
-            if best is None or loo < best.loo - _LOO_TIE:
+            if q not in best_q or loo < best_q[q].loo - _LOO_TIE:
                 rmse = float(np.sqrt(loo * np.var(y)))
-                best = Fit(order, q, idx, coef, loo, rmse, cand, order_loo)
-    if best is None:
+                best_q[q] = Fit(order, q, idx, coef, loo, rmse, cand, order_loo)
+    if not best_q:
         return None
+    lowest = min(f.loo for f in best_q.values())
+    best = next(f for q, f in sorted(best_q.items()) if f.loo <= q_factor * lowest + _LOO_TIE)
     return Fit(best.order, best.q, best.idx, best.coef, best.loo, best.rmse, best.candidate,
-                dict(sorted(order_loo.items())))
+               dict(sorted(order_loo.items())))
 
 
 def bootstrap(
