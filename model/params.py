@@ -324,7 +324,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     argparse (float, int, choice, ``--x/--no-x`` for flags) and checked by the model.
     """
     for p in TABLE:
-        help_ = f"{p.doc}; {p.allowed()} (default {p.default!r})"
+        help_ = f"{p.doc}; {p.allowed()} (default {p.default!r})".replace("%", "%%")
         if p.kind == "bool":
             parser.add_argument(p.flag, dest=p.name, action=argparse.BooleanOptionalAction,
                                 default=None, help=help_)
@@ -335,7 +335,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
             metavar = "N" if p.kind == "int" else (p.unit.upper() if p.unit not in ("", "-")
                                                    else "X")
             parser.add_argument(p.flag, dest=p.name, type=int if p.kind == "int" else float,
-                                default=None, metavar=metavar, help=help_.replace("%", "%%"))
+                                default=None, metavar=metavar, help=help_)
 
 
 def from_namespace(ns: argparse.Namespace) -> dict:
