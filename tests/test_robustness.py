@@ -433,6 +433,7 @@ HOSTILE_CASES = [
     ("store-garbled-pages", _store_case("garbled"), "damaged run store"),
     ("store-foreign", _store_case("foreign"), "another application"),
     ("store-newer-schema", _store_case("newer"), "newer"),
+    ("store-is-device", lambda w: _study(w, TINY) + ["--store", os.devnull], "not a regular file"),
     # sizes past caps and the cost threshold
     ("cap-n-mc", lambda w: _study(w, _toml(TINY, {"n_mc = 4": "n_mc = 1000000000"})),
      "design.n_mc: must be <= 1,000,000"),

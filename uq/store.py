@@ -456,7 +456,8 @@ class SQLiteStore(RunStore):
                             conn.execute(stmt)
                     conn.execute("COMMIT")
                 except BaseException:
-                    conn.execute("ROLLBACK")
+                    with contextlib.suppress(sqlite3.Error):
+                        conn.execute("ROLLBACK")
                     raise
             except sqlite3.Error as exc:
                 raise translate(self.path, exc, "creating its tables") from None
@@ -559,7 +560,8 @@ class SQLiteStore(RunStore):
                     [self._row(r) for r in records],
                 )
             except BaseException:
-                conn.execute("ROLLBACK")
+                with contextlib.suppress(sqlite3.Error):
+                    conn.execute("ROLLBACK")
                 raise
             conn.execute("COMMIT")
 

@@ -65,6 +65,9 @@ def check_header(path: Path) -> bool:
         return False
     if path.is_dir():
         raise StoreError(f"{path}: is a folder, expected an SQLite run-store file")
+    if not path.is_file():
+        raise StoreError(f"{path}: not a regular file (a device, pipe or socket), expected an "
+                         "SQLite run-store file")
     try:
         size = path.stat().st_size
         with open(path, "rb") as fh:
