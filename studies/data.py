@@ -133,8 +133,9 @@ def paper_samples() -> pd.DataFrame:
 
 def write_paper_samples(path: Path = PAPER_SAMPLES_CSV) -> Path:
     """Write :func:`paper_samples` to ``path`` (regenerates the shipped CSV)."""
-    paper_samples().to_csv(path, index=False, float_format="%.10g")
-    return Path(path)
+    from . import io
+
+    return io.write_csv(paper_samples(), path, index=False, float_format="%.10g")
 
 
 if __name__ == "__main__":

@@ -20,6 +20,7 @@ import warnings
 from dataclasses import replace
 from pathlib import Path
 
+from .. import io
 from ..provenance import model_store_id, provenance
 from . import cache
 from .browser import chromium_screenshot, find_chromium
@@ -140,7 +141,7 @@ def _bench(r: _Run) -> None:
     if not hit:
         r.say("bench: timing the fold model (alone on the machine)")
         res = bench_model.run(bcfg).to_dict()
-    (r.out / "bench_model.json").write_text(json.dumps(res, indent=1, default=str))
+    io.write_json(r.out / "bench_model.json", res, root=r.out, indent=1)
     r.parts["bench"] = bench_section(res)
     r.done("bench", res, key, hit, t0)
 
@@ -269,7 +270,7 @@ def _timing(r: _Run, wall: float, load0) -> dict:
                      "load_average": [round(x, 2) for x in (*load0, *os.getloadavg())],
                      "load_average_note": "1/5/15-min load at the start, then at the end",
                      "cpus": os.cpu_count(), "smoke": r.cfg.smoke}
-        path.write_text(json.dumps(old, indent=1) + "\n")
+        io.write_json(path, old, indent=1)
     return old
 
 
@@ -290,7 +291,7 @@ def _finish(r: _Run, wall: float, load0) -> ReportResult:
     nav = [("summary", "Summary")] + [x for s in order for x in _NAV[s]]
     text = page([render_summary(r.results)] + [r.parts[s] for s in order], nav, prov)
     out = r.out / "report.html"
-    out.write_text(text)
+    io.write_text(out, text, root=r.out)  # atomic: a killed run leaves the previous page
     r.say(f"wrote {out} ({wall:.1f} s)")
     shot = None
     if cfg.screenshot:
