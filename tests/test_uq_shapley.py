@@ -63,6 +63,7 @@ def test_copula_samples_have_the_correlation_and_the_marginals():
     u = np.random.default_rng(0).random((50, 3))
     np.testing.assert_allclose(prob.cdf(prob.ppf(u)), u, atol=1e-10)
     assert prob.dependent and not prob.independent().dependent
+    assert prob.independent().with_copula(prob.copula) == prob
 
 
 def test_shapley_linear_gaussian_matches_iooss_prieur_closed_form():
@@ -99,8 +100,8 @@ def test_shapley_without_dependence_is_the_sobol_share():
     s1, st = ISHIGAMI.S1, ISHIGAMI.ST
     exact = np.array([s1[0] + st[2] / 2, s1[1], st[2] / 2])
     np.testing.assert_array_less(np.abs(res.shapley - exact), 4 * res.shapley_se + 0.01)
-    np.testing.assert_allclose(res.first, s1, atol=0.03)
-    np.testing.assert_allclose(res.total, st, atol=0.03)
+    np.testing.assert_array_less(np.abs(res.first - s1), 4 * res.first_se + 0.005)
+    np.testing.assert_array_less(np.abs(res.total - st), 4 * res.total_se + 0.005)
 
 
 def test_grouped_indices_of_a_dependent_group():

@@ -193,6 +193,10 @@ class Problem:
         """The same marginals without the dependence."""
         return replace(self, copula=None)
 
+    def with_copula(self, copula: GaussianCopula | None) -> Problem:
+        """The same marginals with the dependence ``copula`` (None: independent)."""
+        return replace(self, copula=copula)
+
     def correlation(self) -> np.ndarray:
         """Correlation matrix ``(d, d)`` of the normal scores (identity when independent)."""
         if self.copula is None:

@@ -61,6 +61,9 @@ class ShapleyResult:
         Shapley effects (sum 1) and their standard errors (over the outer sample).
     first, total : ndarray, shape (d,)
         ``Var(E[Y|X_i]) / V`` and ``E[Var(Y|X_-i)] / V``.
+    first_se, total_se : ndarray, shape (d,)
+        Their standard errors (over the outer sample; ``first`` is a difference from 1 and
+        is less precise than the Shapley effects).
     variance : float
         Output variance ``V``.
     n_evals : int
@@ -74,15 +77,17 @@ class ShapleyResult:
     shapley_se: np.ndarray
     first: np.ndarray
     total: np.ndarray
+    first_se: np.ndarray
+    total_se: np.ndarray
     variance: float
     n_evals: int
     dependent: bool
 
     def to_frame(self) -> pd.DataFrame:
-        """One row per input: shapley, shapley_se, first, total."""
+        """One row per input: shapley, shapley_se, first, first_se, total, total_se."""
         return pd.DataFrame(
             {"shapley": self.shapley, "shapley_se": self.shapley_se, "first": self.first,
-             "total": self.total},
+             "first_se": self.first_se, "total": self.total, "total_se": self.total_se},
             index=pd.Index(list(self.names), name="name"),
         )
 
@@ -90,7 +95,8 @@ class ShapleyResult:
         """JSON-serialisable content."""
         return {"names": list(self.names), "shapley": self.shapley.tolist(),
                 "shapley_se": self.shapley_se.tolist(), "first": self.first.tolist(),
-                "total": self.total.tolist(), "variance": self.variance,
+                "total": self.total.tolist(), "first_se": self.first_se.tolist(),
+                "total_se": self.total_se.tolist(), "variance": self.variance,
                 "n_evals": self.n_evals, "dependent": self.dependent}
 
 
@@ -234,11 +240,15 @@ def shapley_effects(
                 contrib[i] += w * (cost[frozenset(u) | {i}] - cost[frozenset(u)])
     sh = contrib.mean(axis=1) / var
     se = contrib.std(axis=1, ddof=1) / np.sqrt(n_outer) / var
-    total = np.array([cost[frozenset([i])].mean() for i in range(d)]) / var
-    first = np.array([1 - cost[frozenset(range(d)) - {i}].mean() / var for i in range(d)])
+    c_i = [cost[frozenset([i])] for i in range(d)]
+    c_rest = [cost[frozenset(range(d)) - {i}] for i in range(d)]
+    total = np.array([c.mean() for c in c_i]) / var
+    first = 1 - np.array([c.mean() for c in c_rest]) / var
+    total_se = np.array([c.std(ddof=1) for c in c_i]) / np.sqrt(n_outer) / var
+    first_se = np.array([c.std(ddof=1) for c in c_rest]) / np.sqrt(n_outer) / var
     logger.info("shapley_effects: %d evaluations, Shapley %s", smp.n_evals, np.round(sh, 3))
-    return ShapleyResult(problem.names, sh, se, first, total, var, smp.n_evals,
-                         problem.dependent)
+    return ShapleyResult(problem.names, sh, se, first, total, first_se, total_se, var,
+                         smp.n_evals, problem.dependent)
 
 
 def grouped_sobol(
