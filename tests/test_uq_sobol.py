@@ -238,3 +238,15 @@ def test_same_seed_same_indices_serial_parallel_and_store():
     parallel = sobol(ishigami, ISHIGAMI.problem, executor="process", chunksize=40, **kw)
     stored = sobol(ishigami, ISHIGAMI.problem, executor="serial", store=MemoryStore(), **kw)
     assert serial.to_dict() == parallel.to_dict() == stored.to_dict()
+
+
+def test_replicate_with_too_few_blocks_is_skipped_not_fatal():
+    design = saltelli_design(ISHIGAMI.problem, 8, seed=2, replicates=4)  # 2 blocks each
+    y = ishigami_array(design.values)
+    y[0] = np.nan  # replicate 0 keeps 1 complete block
+    res = analyze_sobol(ISHIGAMI.problem, y, replicates=4)
+    assert res.n_blocks_dropped == 1 and np.all(np.isfinite(res.S1_ci))
+    y[5 * 4] = np.nan  # block 4: replicate 0 has no block left ...
+    y[5 * 1] = y[5 * 2] = np.nan  # ... and replicates 1, 2 keep one each: 1 usable replicate
+    res = analyze_sobol(ISHIGAMI.problem, y, replicates=4)
+    assert np.all(np.isinf(res.S1_ci)) and np.all(np.isinf(res.ST_ci))

@@ -205,19 +205,25 @@ def _failure_mask(
 def _replicate_ci(
     blocks: np.ndarray, labels: np.ndarray, replicates: int, conf_level: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """t-interval half-widths of (S1, ST) from the spread of the per-replicate estimates."""
+    """t-interval half-widths of (S1, ST) from the spread of the per-replicate estimates.
+
+    A replicate left with fewer than 2 complete blocks (failures) is skipped and logged; with
+    fewer than 2 usable replicates the half-widths are infinite (no error estimate).
+    """
     est = []
     for r in range(replicates):
         mine = blocks[labels == r]
         if mine.shape[0] < 2:
-            raise ValueError(
-                f"replicate {r} has {mine.shape[0]} complete Saltelli blocks; need at least 2"
-            )
+            logger.warning("analyze_sobol: replicate %d has %d complete blocks; skipped", r,
+                           mine.shape[0])
+            continue
         est.append(np.concatenate(_saltelli(mine)))
-    est = np.asarray(est)
-    t = stats.t.ppf(0.5 + conf_level / 2, df=replicates - 1)
-    hw = t * est.std(axis=0, ddof=1) / np.sqrt(replicates)
     d = blocks.shape[1] - 2
+    if len(est) < 2:
+        return np.full(d, np.inf), np.full(d, np.inf)
+    est = np.asarray(est)
+    t = stats.t.ppf(0.5 + conf_level / 2, df=len(est) - 1)
+    hw = t * est.std(axis=0, ddof=1) / np.sqrt(len(est))
     return hw[:d], hw[d:]
 
 
