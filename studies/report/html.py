@@ -5,11 +5,12 @@ from __future__ import annotations
 import base64
 import html
 import io
-import json
 import re
 from collections.abc import Callable, Sequence
 
 import pandas as pd
+
+from ..io import dumps_json
 
 __all__ = ["fmt", "esc", "table", "frame_rows", "figure", "figure_of", "section", "caption",
            "page", "CSS", "IMAGES_SCRIPT", "page_height_estimate"]
@@ -139,7 +140,7 @@ def page(parts: Sequence[str], nav: Sequence[tuple[str, str]], prov: dict) -> st
         + section("provenance", "Provenance",
                   caption("Configuration, seeds, versions and how each section was produced "
                           "(computed in this run, or reused from the cache).")
-                  + "<pre id='provenance-json'>" + esc(json.dumps(prov, indent=2, default=str))
+                  + "<pre id='provenance-json'>" + esc(dumps_json(prov))
                   + "</pre>")
         + IMAGES_SCRIPT + "</body></html>"
     )
