@@ -367,12 +367,10 @@ def _check_model(ctx: Ctx, key: str, params: Mapping[str, Any]) -> None:
 
 def _check_samples(ctx: Ctx, data: Path, fixed: dict) -> None:
     """Every measured sample must be a valid model input."""
-    from foldq.uq import discrepancy as disc
-
-    from . import discrepancy
+    from . import discrepancy, measured
 
     try:
-        df = disc.read_measurements(data)
+        df = measured.read_measurements(data)
     except ValueError as exc:
         raise ctx.error("data.measured", str(exc).replace("\n", " ")) from None
     for i, row in df.iterrows():

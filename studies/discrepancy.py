@@ -49,8 +49,9 @@ from foldq.model.mechanisms import MECHANISMS, mechanism_params
 from foldq.uq import discrepancy as disc
 from scipy.interpolate import CubicSpline
 
-from . import io
+from . import io, measured
 from .io import jsonable
+from .measured import read_measurements
 from .provenance import model_store_id, provenance
 
 log = logging.getLogger(__name__)
@@ -61,6 +62,7 @@ __all__ = [
     "MechanismGrid",
     "run",
     "write",
+    "read_measurements",
     "bench",
     "mechanism_grid",
     "baseline_sensitivity",
@@ -80,7 +82,7 @@ PAPER_DATA = Path(__file__).resolve().parent / "data" / "paper_samples.csv"
 #: Material uncertainty propagated into the baseline's predictive sd (1 sd each).
 MATERIAL_SD = {"E_gel": 11.0, "E_pdms": 188.0, "nu_gel": 0.015, "swelling_strain": 0.02}
 #: Keywords of a sample passed to the model (besides thicknesses) when present as columns.
-SAMPLE_KEYS = ("h_gel", "h_pdms", "hinge_width")
+SAMPLE_KEYS = measured.SAMPLE_KEYS
 #: Fewest converged grid points per sample a spline surrogate is built from.
 MIN_GRID_POINTS = 4
 
@@ -329,7 +331,7 @@ class DiscrepancyConfig:
     Attributes
     ----------
     data : path or pandas.DataFrame
-        Measured samples (see :func:`uq.discrepancy.read_measurements`): ``sample``,
+        Measured samples (see :func:`studies.measured.read_measurements`): ``sample``,
         ``h_gel``, ``h_pdms`` (mm), ``angle_deg``, optional ``angle_sd`` and covariates.
     mechanisms : tuple of str
         Candidate mechanisms (names in :data:`model.mechanisms.MECHANISMS`).
@@ -511,13 +513,13 @@ def run(config: DiscrepancyConfig | None = None) -> DiscrepancyResult:
     Raises
     ------
     ValueError
-        Invalid data (from :func:`uq.discrepancy.read_measurements`).
+        Invalid data (from :func:`studies.measured.read_measurements`).
     RuntimeError
         The baseline solve failed for a sample, or every candidate was dropped.
     """
     cfg = config or DiscrepancyConfig()
     t0 = time.perf_counter()
-    df = disc.read_measurements(cfg.data)
+    df = measured.read_measurements(cfg.data)
     ids = [str(s) for s in df["sample"]]
     samples = _samples(df, cfg.model_fixed)
     n = len(samples)
@@ -570,7 +572,7 @@ def run(config: DiscrepancyConfig | None = None) -> DiscrepancyResult:
     if not cands:
         raise RuntimeError(f"no candidate left: {({k: g.dropped for k, g in grids.items()})}")
 
-    cov = disc.covariate_frame(df)
+    cov = disc.covariate_frame(df, measured.NON_COVARIATES)
     cov = cov.assign(h_ratio=df["h_gel"].to_numpy() / df["h_pdms"].to_numpy(),
                      h_sum=df["h_gel"].to_numpy() + df["h_pdms"].to_numpy(),
                      predicted_deg=pred)
@@ -637,8 +639,7 @@ def write(res: DiscrepancyResult, out: str | PathLike[str]) -> None:
     grids), ``detectable_effects.csv`` (:func:`detectable_effects`), ``residuals.png``,
     ``ranking.png``, ``before_after.png``.
     """
-    import matplotlib.pyplot as plt
-    from foldq.uq import discrepancy_plots as dp
+    from foldq.uq.discrepancy import plots as dp
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -664,9 +665,7 @@ def write(res: DiscrepancyResult, out: str | PathLike[str]) -> None:
         io.write_csv(detectable_effects(res), out / "detectable_effects.csv", root=out)
     for fname, fn in (("residuals.png", dp.plot_residuals), ("ranking.png", dp.plot_ranking),
                       ("before_after.png", dp.plot_predicted_vs_observed)):
-        fig = fn(diag)
-        io.save_figure(fig, out / fname, root=out, dpi=100)
-        plt.close(fig)
+        io.save_figure(fn(diag), out / fname, root=out, dpi=100)
 
 
 def summary_text(res: DiscrepancyResult) -> str:

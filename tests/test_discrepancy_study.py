@@ -55,7 +55,7 @@ EFFECTS = {
 NULL_SEEDS = (11, 12, 13, 14, 15, 16)
 JSON_KEYS = ("n_samples", "baseline", "structure", "candidates", "cause",
              "indistinguishable", "unexplained", "gain")
-CANDIDATE_KEYS = ("name", "params", "ci", "loo_rmse_deg", "aicc", "p_value")
+CANDIDATE_KEYS = ("name", "params", "ci", "loo_rmse", "aicc", "p_value")
 
 
 @pytest.fixture(scope="module")

@@ -202,7 +202,7 @@ API_CASES = [
     ("discrepancy-mechanism", lambda w: discrepancy.run(
         discrepancy.DiscrepancyConfig(data=w / "good.csv", mechanisms=("gel_creep",))),
      "mechanisms"),
-    ("csv-duplicate-ids", lambda w: uq.discrepancy.read_measurements(pd.DataFrame(
+    ("csv-duplicate-ids", lambda w: discrepancy.read_measurements(pd.DataFrame(
         {"sample": ["a", "a"], "h_gel": [0.6, 0.7], "h_pdms": [0.4, 0.4],
          "angle_deg": [50.0, 48.0]})), "duplicated sample id"),
     ("evaluate-executor", lambda w: uq.evaluate(uq_fold.fold, [{"h_gel": 0.6}],

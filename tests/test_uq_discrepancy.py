@@ -21,13 +21,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from foldq.studies.measured import NON_COVARIATES, read_measurements
 from foldq.uq import _stats
 from foldq.uq.discrepancy import (
     Candidate,
     covariate_frame,
     diagnose,
     fit_candidate,
-    read_measurements,
     residual_structure,
 )
 from scipy import stats
@@ -202,7 +202,7 @@ def test_read_measurements_good_file(tmp_path):
     assert list(df.columns) == ["sample", "h_gel", "h_pdms", "angle_deg", "angle_sd", "humidity"]
     assert df["sample"].tolist() == [f"S{i}" for i in range(1, 6)]
     assert df["h_gel"].dtype == float and df["h_gel"].iloc[0] == pytest.approx(0.65)
-    assert list(covariate_frame(df).columns) == ["h_gel", "h_pdms", "humidity"]
+    assert list(covariate_frame(df, NON_COVARIATES).columns) == ["h_gel", "h_pdms", "humidity"]
     pd.testing.assert_frame_equal(read_measurements(pd.read_csv(write(tmp_path, GOOD))), df)
 
 
@@ -390,7 +390,7 @@ def test_diagnose_names_hidden_mechanism(effect, name, param):
     assert lo <= TRUE[effect] <= hi
     assert res.structure.any_significant
     assert res.unexplained == () and not res.unexplained_bias
-    g = res.gain.metric("loo_rmse_deg")
+    g = res.gain.metric("loo_rmse")
     assert g.difference < 0 and g.difference_ci[1] < 0
     assert res.gain.metric("coverage").extended >= 0.75
     d = res.to_dict()
@@ -446,7 +446,7 @@ def test_diagnose_result_dict_and_determinism():
                 "indistinguishable", "unexplained", "gain"):  # fmt: skip
         assert key in da
     c0 = da["candidates"][0]
-    for key in ("name", "params", "ci", "loo_rmse_deg", "aicc", "p_value"):
+    for key in ("name", "params", "ci", "loo_rmse", "aicc", "p_value"):
         assert key in c0
     assert isinstance(c0["params"], dict) and isinstance(c0["ci"][next(iter(c0["ci"]))], list)
     aiccs = [c["aicc"] for c in da["candidates"]]
@@ -454,7 +454,7 @@ def test_diagnose_result_dict_and_determinism():
     assert da["n_samples"] == N
     frame = a.to_frame()
     assert list(frame.index) == [c["name"] for c in da["candidates"]]
-    assert set(a.gain.to_frame().index) == {"loo_rmse_deg", "mean_abs_pct", "coverage"}
+    assert set(a.gain.to_frame().index) == {"loo_rmse", "mean_abs_pct", "coverage"}
 
 
 def test_diagnose_speed_with_slow_predict():
@@ -471,7 +471,7 @@ def test_diagnose_speed_with_slow_predict():
 
 
 def test_plots_return_figures():
-    from foldq.uq import discrepancy_plots as dp
+    from foldq.uq.discrepancy import plots as dp
     from matplotlib.figure import Figure
 
     res = run(7, "width", n_perm=199, n_boot=100)

@@ -1,22 +1,20 @@
-"""Figures for :mod:`uq.discrepancy` results (matplotlib, Agg backend).
+"""Figures for :class:`~uq.discrepancy.DiagnosisResult` (matplotlib).
 
 Each function takes a result object and returns a :class:`matplotlib.figure.Figure`
-without showing or saving it; callers save with ``fig.savefig(path)``.
+without showing or saving it; callers save with ``fig.savefig(path)``. The figures are
+created without :mod:`matplotlib.pyplot`, so importing this module selects no backend and
+leaves no global figure state (nothing to close).
 """
 
 from __future__ import annotations
 
 import math
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
+from scipy import stats
 
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from foldq.uq.discrepancy import DiagnosisResult  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-from scipy import stats  # noqa: E402
+from .diagnose import DiagnosisResult
 
 __all__ = ["plot_residuals", "plot_ranking", "plot_predicted_vs_observed"]
 
@@ -43,9 +41,8 @@ def plot_residuals(result: DiagnosisResult, *, units: str = "deg", ncols: int = 
     names = list(cov.columns) or ["index"]
     ncols = max(1, min(ncols, len(names)))
     nrows = math.ceil(len(names) / ncols)
-    fig, axes = plt.subplots(
-        nrows, ncols, figsize=(4.0 * ncols, 3.2 * nrows), squeeze=False, constrained_layout=True
-    )
+    fig = Figure(figsize=(4.0 * ncols, 3.2 * nrows), layout="constrained")
+    axes = fig.subplots(nrows, ncols, squeeze=False)
     r = result.baseline_residuals
     cause = result.cause_fit
     for ax, name in zip(axes.ravel(), names, strict=False):
@@ -113,9 +110,8 @@ def plot_ranking(result: DiagnosisResult, *, units: str = "deg") -> Figure:
         "C3" if n == result.cause else ("C1" if n in result.indistinguishable else "C0")
         for n in names
     ]
-    fig, (ax1, ax2) = plt.subplots(
-        1, 2, figsize=(10, 0.5 * len(fits) + 2), sharey=True, constrained_layout=True
-    )
+    fig = Figure(figsize=(10, 0.5 * len(fits) + 2), layout="constrained")
+    ax1, ax2 = fig.subplots(1, 2, sharey=True)
     rmse = np.array([f.loo_rmse for f in fits])
     ci = np.array(result.loo_rmse_ci)
     ax1.barh(ypos, rmse, color=colors, alpha=0.8)
@@ -160,9 +156,8 @@ def plot_predicted_vs_observed(result: DiagnosisResult, *, units: str = "deg") -
     ext = result.fit(gain.model) if gain is not None else result.candidates[0]
     level = gain.band_level if gain is not None else 0.9
     q = float(stats.norm.ppf(0.5 + level / 2))
-    fig, axes = plt.subplots(
-        1, 2, figsize=(9, 4.3), sharex=True, sharey=True, constrained_layout=True
-    )
+    fig = Figure(figsize=(9, 4.3), layout="constrained")
+    axes = fig.subplots(1, 2, sharex=True, sharey=True)
     panels = [
         (
             "baseline",
