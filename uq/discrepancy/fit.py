@@ -32,13 +32,23 @@ with estimated sigma. Profile intervals respect the bounds and the curvature of 
 model, which Wald intervals ``theta_hat +- z se`` (also reported, from the Jacobian)
 do not. An interval that reaches a bound is clipped there and flagged.
 
-*LOO.* Each sample is left out in turn and the parameters are refitted,
-warm-started at the full-data estimate, by Gauss-Newton iterations that reuse the
-full-data Jacobian as the starting guess and updating it by Broyden's rank-one
-secant formula (one model call per iteration, typically 2-4 per sample; active bounds
-are handled by fixing the violated parameters); refits that stall or fail to converge
-fall back to ``scipy.optimize.least_squares`` from the current point. ``loo="exact"`` always uses
-``least_squares`` (warm-started). The LOO predictive sd is
+*Optimiser.* The full-data fit and the nuisance parameter along a profile are fitted by
+``scipy.optimize.least_squares`` (trust-region reflective, bounds, finite-difference
+Jacobian, default tolerances), started a little inside the box when the start is on a
+bound.
+
+*LOO.* Each sample is left out in turn and the parameters are refitted, warm-started at
+the full-data estimate. ``loo="exact"`` uses ``least_squares``. ``loo="gn"`` (default)
+uses Gauss-Newton iterations that start from the full-data Jacobian and update it by
+Broyden's rank-one secant formula (one model call per iteration, typically 1-4 per
+sample; active bounds are handled by fixing the violated parameters); refits that stall
+fall back to ``least_squares``. It is kept because ``least_squares`` needs a
+finite-difference Jacobian at every iterate: on the 24-sample test problem with six
+candidates it makes 1,357 model calls at its default tolerances against 540 (limit of the
+speed test: 1,200), and at a tolerance loose enough to pass (``ftol = 1e-6``, 1,161 calls)
+its LOO predictions are off by up to 5e-3 on a flat candidate of the FE study, against
+4e-4 for this method (both relative to a ``least_squares`` refit at tolerance 1e-15). The
+LOO predictive sd is
 ``s_i sqrt(phi_(-i)^2 (1 + j_i A_(-i)^-1 j_i^T) + extra_i^2 / s_i^2)``: noise, the
 parameter uncertainty of the refit and an optional caller-supplied extra term.
 """
@@ -420,7 +430,6 @@ class _Fitter:
             # linear prediction of the re-optimised nuisance parameters along the profile
             slope = -np.linalg.lstsq(a[np.ix_(others, others)], a[others, j], rcond=None)[0]
         lo_o, hi_o = self.lo[others], self.hi[others]
-        tol_o = self._tol[others]
 
         def prof(t: float) -> float:
             t = float(t)
@@ -438,15 +447,15 @@ class _Fitter:
                     return self.resid(th)
 
                 u0 = np.clip(self.theta[others] + slope * (t - self.theta[j]), lo_o, hi_o)
-                r0 = sub(u0)
-                if not np.all(np.isfinite(r0)):
+                r = sub(u0)
+                if not np.all(np.isfinite(r)):
                     u0 = self.theta[others].copy()
-                    r0 = sub(u0)
-                u, r, _, ok = _gauss_newton(sub, u0, r0, self.jac[:, others], lo_o, hi_o, tol_o)
-                if not ok:
-                    res = self._lsq(sub, u, lo_o, hi_o)
-                    if np.all(np.isfinite(res.fun)) and res.fun @ res.fun <= r @ r:
-                        r = res.fun
+                    r = sub(u0)
+                res = self._lsq(sub, u0, lo_o, hi_o)
+                if np.all(np.isfinite(res.fun)) and (
+                    not np.all(np.isfinite(r)) or res.fun @ res.fun <= r @ r
+                ):
+                    r = res.fun
             v = float(r @ r) if np.all(np.isfinite(r)) else np.inf
             memo[t] = v
             return v
