@@ -463,7 +463,7 @@ class DiscrepancyResult:
 
         The keys of :meth:`uq.discrepancy.DiagnosisResult.to_dict` (``n_samples``,
         ``baseline``, ``structure``, ``candidates`` ranked by AICc with ``name``, ``params``,
-        ``ci``, ``loo_rmse_deg``, ``aicc``, ``p_value``, ..., ``cause``,
+        ``ci``, ``loo_rmse``, ``aicc``, ``p_value``, ..., ``cause``,
         ``indistinguishable``, ``unexplained``, ``gain``, ``summary``) plus ``mechanisms``
         (grid, fitting range, failed solves, drop reason per mechanism), ``dropped``,
         ``grid_failures``, ``surrogate_check``, ``fe_solves``, ``seconds`` and ``config``.

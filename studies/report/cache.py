@@ -43,7 +43,8 @@ log = logging.getLogger(__name__)
 STUDY_SOURCES = {
     "paper": ("studies/paper.py", "studies/paper_tables.py", "studies/calibrate.py",
               "studies/data.py"),
-    "discrepancy": ("studies/discrepancy.py", "studies/data.py", "uq/*.py", "uq/*/*.py"),
+    "discrepancy": ("studies/discrepancy.py", "studies/measured.py", "studies/mechanism_fe.py",
+                    "studies/data.py", "uq/*.py", "uq/*/*.py"),
     "bench": ("studies/bench_model.py",),
 }
 _PACKAGES = ("numpy", "scipy", "scikit-fem")

@@ -44,14 +44,17 @@ def caveats(res, d: dict) -> list[str]:
     cand = next((c for c in d.get("candidates", []) if c.get("name") == cause), None)
     if cand:
         bounds = [k for k, v in (cand.get("ci_at_bound") or {}).items() if any(v)]
-        if cand.get("at_bound"):
+        at_bound = cand.get("at_bound")  # per parameter: its interval ends on a bound
+        if isinstance(at_bound, dict):
+            bounds = bounds or [k for k, v in at_bound.items() if v]
+        elif at_bound:
             bounds = bounds or ["the estimate"]
         if bounds:
             out.append(f"The confidence interval of {', '.join(bounds)} reaches the search "
                        "bound: the value is not identified by the data, only bounded.")
         ci = cand.get("loo_rmse_ci")
         if ci and None not in ci:
-            out.append(f"Leave-one-out RMSE with the mechanism: {cand.get('loo_rmse_deg', 0):.2f}"
+            out.append(f"Leave-one-out RMSE with the mechanism: {cand.get('loo_rmse', 0):.2f}"
                        f" deg (bootstrap 95 % CI {ci[0]:.2f} to {ci[1]:.2f} deg).")
     ev = d.get("evidence")
     if isinstance(ev, dict):
@@ -77,7 +80,7 @@ def _pyplot_png(make, *args) -> bytes:
 
 
 def _figures(res) -> str:
-    from foldq.uq import discrepancy_plots as dp
+    from foldq.uq.discrepancy import plots as dp
 
     diag = res.diagnosis
     out = ""
@@ -101,14 +104,14 @@ def render_discrepancy(res) -> str:
     d = res.to_dict()
     cav = "".join(f"<li>{esc(c)}</li>" for c in caveats(res, d))
     base = d.get("baseline", {})
-    brow = [{"quantity": "RMSE (deg)", "value": base.get("rmse_deg")},
-            {"quantity": "mean bias, observed - predicted (deg)", "value": base.get("bias_deg")},
+    brow = [{"quantity": "RMSE (deg)", "value": base.get("rmse")},
+            {"quantity": "mean bias, observed - predicted (deg)", "value": base.get("bias")},
             {"quantity": "mean |error| (%)", "value": base.get("mean_abs_pct")},
             {"quantity": "share of samples inside the 90 % band", "value": base.get("coverage")}]
     rows = [{"mechanism": c.get("name"), "estimate": ", ".join(
                 f"{k} = {v:.3g}" for k, v in (c.get("params") or {}).items()),
              "AICc": c.get("aicc"), "Akaike weight": c.get("akaike_weight"),
-             "LOO RMSE (deg)": c.get("loo_rmse_deg"), "LR p (Holm)": c.get("p_adjusted")}
+             "LOO RMSE (deg)": c.get("loo_rmse"), "LR p (Holm)": c.get("p_adjusted")}
             for c in d.get("candidates", [])]
     body = (f'<p class="verdict"><b>Verdict:</b> {esc(verdict_text(d))}.</p>'
             f'<div class="caveat"><b>How strong is this?</b><ul>{cav}</ul></div>'

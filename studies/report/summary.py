@@ -54,8 +54,8 @@ def _disc_lines(disc) -> tuple[list[str], list[str]]:
     d = disc.to_dict()
     base = d.get("baseline", {})
     lines = [f"Against the {d.get('n_samples')} measured angles the model is off by "
-             f"{base.get('rmse_deg', float('nan')):.1f} deg RMSE (mean bias "
-             f"{base.get('bias_deg', float('nan')):+.1f} deg, observed - predicted).",
+             f"{base.get('rmse', float('nan')):.1f} deg RMSE (mean bias "
+             f"{base.get('bias', float('nan')):+.1f} deg, observed - predicted).",
              f"Discrepancy verdict: {verdict_text(d)}."]
     return lines, caveats(disc, d)
 
