@@ -366,17 +366,17 @@ def _check_model(ctx: Ctx, key: str, params: Mapping[str, Any]) -> None:
 
 
 def _check_samples(ctx: Ctx, data: Path, fixed: dict) -> None:
-    """Every measured sample must be a valid model input."""
+    """Enough samples, every one a valid model input (:func:`studies.discrepancy.check_samples`)."""
     from . import discrepancy, measured
 
     try:
         df = measured.read_measurements(data)
     except ValueError as exc:
         raise ctx.error("data.measured", str(exc).replace("\n", " ")) from None
-    for i, row in df.iterrows():
-        s = {**fixed, **{k: float(row[k]) for k in discrepancy.SAMPLE_KEYS if k in df.columns}}
-        _check_model(ctx, f"data.measured: {Path(data).name}: data row {i + 1}, sample "
-                          f"{row['sample']!r}", s)
+    try:
+        discrepancy.check_samples(df, fixed, Path(data).name)
+    except ValueError as exc:
+        raise ctx.error("data.measured", " ".join(str(exc).split())) from None
 
 
 def _paper(ctx: Ctx, t: dict) -> StudySpec:
@@ -486,7 +486,8 @@ def run(spec: StudySpec, progress: bool | None = None, allow_large: bool = False
 
         cfg = replace(cfg, out=None)  # written below, by write()
     with open_executor(spec.executor) as ex:
-        res = study.run(replace(cfg, executor=ex))
+        extra = {"allow_large": allow_large} if spec.kind == "discrepancy" else {}
+        res = study.run(replace(cfg, executor=ex, **extra))
     if not isinstance(ex, str | None):  # keep the client object out of the written config
         res = replace(res, config=replace(res.config, executor=spec.executor))
         if isinstance(getattr(res, "provenance", None), dict):

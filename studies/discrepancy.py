@@ -37,7 +37,7 @@ import logging
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from os import PathLike
 from pathlib import Path
 from typing import Any
@@ -69,6 +69,7 @@ __all__ = [
     "fe_angle",
     "grid_values",
     "build_candidate",
+    "check_samples",
     "detectable_effects",
     "simulated_power",
     "synthetic_campaign",
@@ -85,6 +86,8 @@ MATERIAL_SD = {"E_gel": 11.0, "E_pdms": 188.0, "nu_gel": 0.015, "swelling_strain
 SAMPLE_KEYS = measured.SAMPLE_KEYS
 #: Fewest converged grid points per sample a spline surrogate is built from.
 MIN_GRID_POINTS = 4
+#: Fewest samples a study accepts (the engine's minimum for one-parameter candidates).
+MIN_SAMPLES = disc.MIN_SAMPLES
 
 
 # ------------------------------------------------------------------------ FE functions
@@ -356,6 +359,8 @@ class DiscrepancyConfig:
         Progress bars of the FE evaluations.
     model_fixed : dict
         Model keywords applied to every sample (e.g. ``{"refine": 2}``).
+    allow_large : bool
+        Run a study estimated past :data:`studies.budget.MAX_HOURS` (``foldq --yes``).
     """
 
     data: Any = PAPER_DATA
@@ -371,6 +376,7 @@ class DiscrepancyConfig:
     out: str | PathLike[str] | None = None
     progress: bool = False
     model_fixed: dict = field(default_factory=dict)
+    allow_large: bool = False
 
     def __post_init__(self) -> None:
         unknown = [m for m in self.mechanisms if m not in MECHANISMS]
@@ -498,42 +504,73 @@ def _store(store: Any) -> uq.RunStore | None:
     return uq.SQLiteStore(store)
 
 
-def run(config: DiscrepancyConfig | None = None) -> DiscrepancyResult:
-    """Diagnose the fold model against ``config.data``; write ``config.out`` if set.
+def check_samples(df: pd.DataFrame, fixed: dict | None = None,
+                  what: str = "data") -> list[dict]:
+    """Model keywords of every sample, validated before any solve.
 
     Parameters
     ----------
-    config : DiscrepancyConfig, optional
-        Default: the paper's five samples, all six mechanisms.
+    df : pandas.DataFrame
+        Output of :func:`studies.measured.read_measurements`.
+    fixed : dict, optional
+        Model keywords applied to every sample.
+    what : str
+        Name of the data in messages.
 
     Returns
     -------
-    DiscrepancyResult
+    list of dict
+        One keyword dict per sample (thicknesses in mm, ...).
 
     Raises
     ------
     ValueError
-        Invalid data (from :func:`studies.measured.read_measurements`).
-    RuntimeError
-        The baseline solve failed for a sample, or every candidate was dropped.
+        Fewer than :data:`MIN_SAMPLES` samples, or a sample whose thickness (or another
+        model keyword) is outside the model's range; the message names the row, the sample,
+        the field and the allowed range.
     """
-    cfg = config or DiscrepancyConfig()
-    t0 = time.perf_counter()
-    df = measured.read_measurements(cfg.data)
-    ids = [str(s) for s in df["sample"]]
-    samples = _samples(df, cfg.model_fixed)
-    n = len(samples)
-    mid = model_store_id()
-    store = _store(cfg.store)
-    common = {"executor": cfg.executor, "store": store, "progress": cfg.progress}
+    n = len(df)
+    if n < MIN_SAMPLES:
+        raise ValueError(
+            f"{what}: {n} sample(s); the diagnosis needs at least {MIN_SAMPLES} "
+            f"(residual structure tests and leave-one-out refits)"
+        )
+    samples = _samples(df, fixed or {})
+    for i, s in enumerate(samples):
+        try:
+            model.check_params(s)
+        except ValueError as exc:
+            raise ValueError(f"{what}: data row {i + 1}, sample {df['sample'].iloc[i]!r}: "
+                             f"{' '.join(str(exc).split())}") from None
+    return samples
 
-    ev = uq.evaluate(baseline_sensitivity, samples, model_id=mid + ":baseline", **common)
+
+def _check_budget(cfg: DiscrepancyConfig, rows: int, what: str) -> None:
+    """Refuse past the hard caps or the cost threshold of :mod:`studies.budget`."""
+    from . import budget
+
+    ex = cfg.executor if cfg.executor is None or isinstance(cfg.executor, str) else "serial"
+    est = budget.check("discrepancy", cfg, ex, rows, cfg.allow_large, what)
+    log.info("%s: %s", what, est.text())
+
+
+def _baseline(df: pd.DataFrame, cfg: DiscrepancyConfig, samples: list[dict],
+              common: dict) -> tuple[np.ndarray, ...]:
+    """Baseline angles, material sd, predictive sd, noise sd (or None) and solves computed."""
+    ids = [str(s) for s in df["sample"]]
+    n = len(samples)
+    ev = uq.evaluate(baseline_sensitivity, samples, model_id=model_store_id() + ":baseline",
+                     **common)
     if ev.n_failed:
-        bad = [ids[i] for i in np.flatnonzero(ev.failed)]
-        msgs = [ev.error_messages[i] for i in np.flatnonzero(ev.failed)]
-        raise RuntimeError(f"baseline FE solve failed for sample(s) {bad}: {msgs}")
+        bad = np.flatnonzero(ev.failed)
+        i = int(bad[0])
+        why = " ".join(str(ev.error_messages[i]).split())
+        geo = ", ".join(f"{k} = {v:g} mm" for k, v in samples[i].items() if k in SAMPLE_KEYS)
+        more = f"; {bad.size - 1} more sample(s) failed: {[ids[j] for j in bad[1:]]}" \
+            if bad.size > 1 else ""
+        raise RuntimeError(f"baseline FE solve failed for sample {ids[i]!r} (data row {i + 1}: "
+                           f"{geo}): {why}{more}")
     sens = np.asarray(ev.outputs, dtype=float).reshape(n, -1)
-    pred = sens[:, 0]
     half = 0.5 * (sens[:, 1::2] - sens[:, 2::2])  # d angle per 1 sd, per input
     mat_sd = np.sqrt(np.nansum(half**2, axis=1))
     if "angle_sd" in df.columns:
@@ -542,15 +579,17 @@ def run(config: DiscrepancyConfig | None = None) -> DiscrepancyResult:
         noise = None if cfg.angle_sd is None else np.full(n, float(cfg.angle_sd))
     noise_for_band = noise if noise is not None else np.full(n, 1.5)
     pred_sd = np.sqrt(mat_sd**2 + noise_for_band**2)
-    t_base = time.perf_counter() - t0
+    return sens[:, 0], mat_sd, pred_sd, noise, ev.n_computed
 
-    t1 = time.perf_counter()
-    tasks = [
-        {"name": name, "values": grid_values(name, cfg.grid_points), **s}
-        for name in cfg.mechanisms
-        for s in samples
-    ]
-    evg = uq.evaluate(mechanism_grid, tasks, model_id=mid + ":mechanism-grid", **common)
+
+def _candidates(cfg: DiscrepancyConfig, samples: list[dict], ids: list[str], common: dict,
+                ) -> tuple[dict[str, MechanismGrid], list[disc.Candidate], int]:
+    """FE grids of every mechanism, their spline candidates and the grids computed."""
+    n = len(samples)
+    tasks = [{"name": name, "values": grid_values(name, cfg.grid_points), **s}
+             for name in cfg.mechanisms for s in samples]
+    evg = uq.evaluate(mechanism_grid, tasks, model_id=model_store_id() + ":mechanism-grid",
+                      **common)
     grids: dict[str, MechanismGrid] = {}
     cands: list[disc.Candidate] = []
     for j, name in enumerate(cfg.mechanisms):
@@ -568,10 +607,49 @@ def run(config: DiscrepancyConfig | None = None) -> DiscrepancyResult:
         grids[name] = grid
         if cand is not None:
             cands.append(cand)
-    t_grid = time.perf_counter() - t1
     if not cands:
         raise RuntimeError(f"no candidate left: {({k: g.dropped for k, g in grids.items()})}")
+    return grids, cands, evg.n_computed
 
+
+def run(config: DiscrepancyConfig | None = None) -> DiscrepancyResult:
+    """Diagnose the fold model against ``config.data``; write ``config.out`` if set.
+
+    Every input check (the data file, the sample count, the model's thickness ranges, the
+    caps and cost threshold of :mod:`studies.budget`) runs before the first FE solve.
+
+    Parameters
+    ----------
+    config : DiscrepancyConfig, optional
+        Default: the paper's five samples, all six mechanisms.
+
+    Returns
+    -------
+    DiscrepancyResult
+
+    Raises
+    ------
+    ValueError
+        Invalid data (:func:`studies.measured.read_measurements`, :func:`check_samples`) or
+        a study past the budget without ``allow_large`` (``studies.budget.BudgetError``).
+    RuntimeError
+        The baseline solve failed for a sample (one line: which sample and why), or every
+        candidate was dropped.
+    """
+    cfg = config or DiscrepancyConfig()
+    t0 = time.perf_counter()
+    what = "data" if isinstance(cfg.data, pd.DataFrame) else str(cfg.data)
+    df = measured.read_measurements(cfg.data)
+    samples = check_samples(df, cfg.model_fixed, what)
+    _check_budget(cfg, len(df), what)
+    ids = [str(s) for s in df["sample"]]
+    n = len(samples)
+    common = {"executor": cfg.executor, "store": _store(cfg.store), "progress": cfg.progress}
+    pred, mat_sd, pred_sd, noise, n_base = _baseline(df, cfg, samples, common)
+    t_base = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    grids, cands, n_grid = _candidates(cfg, samples, ids, common)
+    t_grid = time.perf_counter() - t1
     cov = disc.covariate_frame(df, measured.NON_COVARIATES)
     cov = cov.assign(h_ratio=df["h_gel"].to_numpy() / df["h_pdms"].to_numpy(),
                      h_sum=df["h_gel"].to_numpy() + df["h_pdms"].to_numpy(),
@@ -582,16 +660,17 @@ def run(config: DiscrepancyConfig | None = None) -> DiscrepancyResult:
         rng=cfg.seed, n_perm=cfg.n_perm, n_boot=cfg.n_boot,
         sample_ids=ids, extra_pred_sd=mat_sd,
     )
+    diag = _with_power(diag, cands, _noise_sd(df, cfg))
     t_fit = time.perf_counter() - t2
     t3 = time.perf_counter()
     check, n_check_computed = _surrogate_check(diag, cands, samples, cfg.n_check, common)
     t_check = time.perf_counter() - t3
+    per = 1 + 2 * len(MATERIAL_SD)
     fe = {
-        "baseline": int(n * (1 + 2 * len(MATERIAL_SD))),
-        "grids": int(len(tasks) * cfg.grid_points),
+        "baseline": int(n * per),
+        "grids": int(n * len(cfg.mechanisms) * cfg.grid_points),
         "check": len(check.get("samples", [])),
-        "computed": {"baseline": int(ev.n_computed * (1 + 2 * len(MATERIAL_SD))),
-                     "grids": int(evg.n_computed * cfg.grid_points),
+        "computed": {"baseline": int(n_base * per), "grids": int(n_grid * cfg.grid_points),
                      "check": n_check_computed},
     }
     fe["total"] = fe["baseline"] + fe["grids"] + fe["check"]
@@ -715,19 +794,28 @@ def detectable_effects(res: DiscrepancyResult, power: float = 0.8,
         ``rms_signal_required_deg``, ``lower`` / ``upper`` (smallest detectable value below
         / above the null, NaN if none in range), ``bounds``.
     """
-    from scipy import optimize, stats
-
-    diag = res.diagnosis
     if noise_sd is None:
-        noise_sd = (float(res.data["angle_sd"].mean()) if "angle_sd" in res.data.columns
-                    else res.config.angle_sd)
+        noise_sd = _noise_sd(res.data, res.config)
     if noise_sd is None:
         raise ValueError("noise_sd is needed when the study estimated the noise scale")
-    n, m = diag.n_samples, len(res.candidates)
+    return _detectable(res.diagnosis, res.candidates, noise_sd, power, n_scan)
+
+
+def _noise_sd(df: pd.DataFrame, cfg: DiscrepancyConfig) -> float | None:
+    """The study's angle noise sd (deg): the data's mean ``angle_sd`` or ``cfg.angle_sd``."""
+    return float(df["angle_sd"].mean()) if "angle_sd" in df.columns else cfg.angle_sd
+
+
+def _detectable(diag: disc.DiagnosisResult, cands: Sequence[disc.Candidate], noise_sd: float,
+                power: float, n_scan: int = 401) -> pd.DataFrame:
+    """Table of :func:`detectable_effects` from a diagnosis and its candidates."""
+    from scipy import optimize, stats
+
+    n, m = diag.n_samples, len(cands)
     q = stats.chi2.ppf(1.0 - diag.alpha / m, 1)
     lam = optimize.brentq(lambda x: stats.ncx2.sf(q, 1, x) - power, 1e-6, 1e4)
     rows = []
-    for c in res.candidates:
+    for c in cands:
         (lo, hi), null = c.bounds[0], c.null[0]
         f0 = c.predict(np.array([null]))
         found = {}
@@ -743,6 +831,16 @@ def detectable_effects(res: DiscrepancyResult, power: float = 0.8,
                      "rms_signal_required_deg": noise_sd * math.sqrt(lam / n),
                      **found, "bounds": (lo, hi)})
     return pd.DataFrame(rows).set_index("mechanism")
+
+
+def _with_power(diag: disc.DiagnosisResult, cands: Sequence[disc.Candidate],
+                noise_sd: float | None, power: float = 0.8) -> disc.DiagnosisResult:
+    """``diag`` whose evidence carries the detectable effects at ``power`` (if sd known)."""
+    if noise_sd is None or diag.evidence is None:
+        return diag
+    tab = _detectable(diag, cands, noise_sd, power)
+    det = tuple((str(k), float(r["lower"]), float(r["upper"])) for k, r in tab.iterrows())
+    return replace(diag, evidence=replace(diag.evidence, power=power, detectable=det))
 
 
 def simulated_power(res: DiscrepancyResult, mechanism: str, values: Sequence[float],

@@ -138,6 +138,12 @@ def test_hidden_mechanism_is_found(campaign, store, null_truth, mechanism):
     assert all(k in d for k in JSON_KEYS)
     assert all(k in d["candidates"][0] for k in CANDIDATE_KEYS)
     assert res.fe_solves["computed"]["grids"] == 0  # surrogates came from the store
+    # the evidence behind the verdict: sample count and the detectable effects at 80 % power
+    ev = d["evidence"]
+    assert ev["n_samples"] == N and ev["min_samples"] == 3 and ev["power"] == 0.8
+    lo, hi = ev["detectable"][mechanism]
+    assert (lo is not None and EFFECTS[mechanism] <= lo) or (hi is not None
+                                                            and EFFECTS[mechanism] >= hi)
 
 
 def test_effect_outside_library_is_unexplained(campaign, store, null_truth):
@@ -217,3 +223,125 @@ def test_build_candidate_reasons():
 def test_config_validation(kw):
     with pytest.raises(ValueError):
         DiscrepancyConfig(**kw)
+
+
+# --------------------------------------------------------- input validation (no FE solve)
+def _no_solve(*args, **kwargs):
+    raise AssertionError("an FE solve started before the input was validated")
+
+
+@pytest.fixture
+def no_fe(monkeypatch):
+    monkeypatch.setattr(sd, "baseline_sensitivity", _no_solve)
+    monkeypatch.setattr(sd, "mechanism_grid", _no_solve)
+
+
+def _frame(n=4, **change):
+    camp = synthetic_campaign(n, rng=3)
+    df = camp.assign(angle_deg=np.linspace(40.0, 60.0, n))
+    for col, (row, value) in change.items():
+        df.loc[row, col] = value
+    return df
+
+
+def _run(df, **kw):
+    return run(DiscrepancyConfig(data=df, executor="serial", n_check=0, **FAST, **kw))
+
+
+@pytest.mark.parametrize("n", [1, 2])
+def test_too_few_samples_refused_before_any_solve(no_fe, n):
+    with pytest.raises(ValueError, match=r"2 sample|1 sample") as err:
+        _run(_frame(n))
+    assert "at least 3" in str(err.value) and "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize("angle", [200.0, -30.0, 1e6, np.inf])
+def test_unphysical_angle_refused_with_range(no_fe, angle):
+    with pytest.raises(ValueError, match="angle_deg") as err:
+        _run(_frame(angle_deg=(1, angle)))
+    msg = str(err.value)
+    assert "data row 2" in msg and "\n" not in msg
+    if np.isfinite(angle):
+        assert "[0, 180] deg" in msg
+
+
+@pytest.mark.parametrize(("col", "value"), [("h_gel", 50.0), ("h_gel", 1e-300),
+                                            ("h_pdms", 7.0)])
+def test_thickness_outside_model_range_refused(no_fe, col, value):
+    from foldq.model.params import MIN_LAYER
+
+    with pytest.raises(ValueError, match=col) as err:
+        _run(_frame(**{col: (2, value)}))
+    msg = str(err.value)
+    assert "data row 3" in msg and f"[{MIN_LAYER:g}, " in msg and "mm" in msg
+
+
+@pytest.mark.parametrize(("text", "words"), [
+    ("", "empty"),
+    ("sample,h_gel,angle_deg\n1,0.6,50\n", "missing required column(s) ['h_pdms']"),
+    ("sample,h_gel,h_pdms,angle_deg\n", "no data rows"),
+    ("sample,h_gel,h_pdms,angle_deg\na,0.6,0.4,50\nb,0.7,x,50\nc,0.8,0.4,50\n",
+     "data row 2 (line 3), sample 'b', column 'h_pdms': non-numeric value 'x'"),
+    ("sample,h_gel,h_pdms,angle_deg\na,0.6,0.4,50\na,0.7,0.4,50\nc,0.8,0.4,50\n",
+     "duplicated sample id 'a'"),
+    ("sample,h_gel,h_pdms,angle_deg\na,0.6,0.4,NaN\nb,0.7,0.4,50\nc,0.8,0.4,50\n",
+     "column 'angle_deg': missing value"),
+    ("sample,h_gel,h_pdms,angle_deg,angle_sd\na,0.6,0.4,50,200\nb,0.7,0.4,50,1\n"
+     "c,0.8,0.4,50,1\n", "column 'angle_sd': 200 deg is outside the physical range"),
+])  # fmt: skip
+def test_bad_csv_is_one_line_naming_column_and_row(no_fe, tmp_path, text, words):
+    p = tmp_path / "m.csv"
+    p.write_text(text)
+    with pytest.raises(ValueError) as err:
+        _run(p)
+    assert words in str(err.value) and "\n" not in str(err.value)
+
+
+def test_row_cap_and_cost_threshold(no_fe, monkeypatch):
+    from foldq.studies import budget, measured
+
+    with pytest.raises(ValueError, match="at most 10 samples"):
+        measured.read_measurements(_frame(11), max_rows=10)
+    big = _frame(1000)  # 63,000 FE solves: hours on one worker
+    with pytest.raises(budget.BudgetError, match="allow_large") as err:
+        _run(big)
+    assert "FE solves" in str(err.value) and "\n" not in str(err.value)
+
+    class Started(Exception):
+        pass
+
+    def started(*args, **kwargs):
+        raise Started
+
+    monkeypatch.setattr(sd.uq, "evaluate", started)
+    with pytest.raises(Started):  # allow_large=True lets it start solving
+        _run(big, allow_large=True)
+
+
+def test_failed_baseline_solve_is_one_line_naming_the_sample(monkeypatch):
+    from foldq import model
+
+    def fake(**sample):
+        if sample["h_gel"] > 0.8:
+            raise model.FoldSolveError("Newton did not converge\nafter 40 iterations", 0.4)
+        return _fake_baseline(**sample)
+
+    monkeypatch.setattr(sd, "baseline_sensitivity", fake)
+    monkeypatch.setattr(sd, "mechanism_grid", _no_solve)
+    df = _frame(6)
+    first = int(np.flatnonzero(df["h_gel"].to_numpy() > 0.8)[0])
+    with pytest.raises(RuntimeError) as err:
+        _run(df)
+    msg = str(err.value)
+    assert "\n" not in msg and f"sample {df['sample'][first]!r}" in msg
+    assert "h_gel = " in msg and "Newton did not converge" in msg
+
+
+def test_cli_diagnose_bad_input_exit_2_one_line(capsys, tmp_path, no_fe):
+    from foldq.studies.cli import main
+
+    p = tmp_path / "two.csv"
+    p.write_text("sample,h_gel,h_pdms,angle_deg\n1,0.9,0.49,52\n2,0.78,0.47,48\n")
+    rc = main(["diagnose", str(p), "--json", "--quiet", "--executor", "serial"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "MEASURED" in err[0] and "at least 3" in err[0]

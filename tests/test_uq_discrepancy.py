@@ -479,3 +479,46 @@ def test_plots_return_figures():
         fig = fn(res)
         assert isinstance(fig, Figure)
         assert len(fig.axes) >= 2
+
+
+def test_interval_on_search_bound_is_flagged_and_said():
+    """Truth just inside the upper bound: the profile interval is clipped there, the fit,
+    the ranking table, the evidence and the verdict prose all say so."""
+    rng = np.random.default_rng(8)
+    x = rng.uniform(-1, 1, N)
+    b0 = rng.normal(50, 5, N)
+    y = b0 + 0.495 * x + rng.normal(0, 0.05, N)
+    cand = linear_candidate(x, b0, bounds=(-10.0, 0.5))
+    res = diagnose(y, 0.05, b0, np.full(N, 0.05), {"x": x}, [cand], rng=1, n_perm=199,
+                   n_boot=100)  # fmt: skip
+    fit = res.fit("linear")
+    assert res.cause == "linear"
+    assert fit.ci_at_bound == ((False, True),) and fit.at_bound == (True,)
+    assert fit.ci[0][1] == 0.5 and fit.bounds == ((-10.0, 0.5),)
+    assert res.evidence.truncated == ("theta",)
+    assert "truncated by the search range [-10, 0.5] (upper end on the bound)" in res.summary
+    assert res.to_frame().loc["linear", "ci_at_bound"] == "theta (upper)"
+    d = json.loads(json.dumps(res.to_dict()))
+    assert d["candidates"][0]["at_bound"] == {"theta": True}
+    assert d["evidence"]["truncated"] == ["theta"]
+    # an interior interval is not flagged
+    inner = fit_candidate(linear_candidate(x, b0), y, 0.05)
+    assert inner.ci_at_bound == ((False, False),) and inner.at_bound == (False,)
+    res2 = diagnose(y, 0.05, b0, np.full(N, 0.05), {"x": x}, [linear_candidate(x, b0)],
+                    rng=1, n_perm=199, n_boot=100)  # fmt: skip
+    assert "truncated" not in res2.summary and res2.evidence.truncated == ()
+
+
+def test_diagnose_evidence_and_minimum_samples():
+    res = run(7, "width", n_perm=199, n_boot=100)
+    ev = res.evidence
+    assert (ev.n_samples, ev.min_samples, ev.n_candidates) == (N, 4, 6)  # a 2-parameter one
+    assert ev.power is None and ev.detectable == ()
+    assert f"Evidence: {N} samples, 6 candidates" in res.summary
+    y, cov = make_data(7)
+    few = cov.iloc[:2]
+    with pytest.raises(ValueError, match="2 sample.*at least 4"):  # a 2-parameter candidate
+        diagnose(y[:2], NOISE, baseline(few), np.full(2, NOISE), few, library(few), rng=0)
+    with pytest.raises(ValueError, match="2 sample.*at least 3"):  # one-parameter only
+        diagnose(y[:2], NOISE, baseline(few), np.full(2, NOISE), few,
+                 [library(few)[0]], rng=0)  # fmt: skip

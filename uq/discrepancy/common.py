@@ -6,8 +6,9 @@ import math
 from typing import Any
 
 import numpy as np
+from foldq.uq import _stats
 
-__all__ = ["fnum", "flist", "as_vector"]
+__all__ = ["fnum", "flist", "as_vector", "m2ll_aicc"]
 
 
 def fnum(x: Any) -> float | None:
@@ -47,3 +48,13 @@ def as_vector(name: str, a: Any, n: int | None = None, *, positive: bool = False
         if bad.size:
             raise ValueError(f"{name}[{bad[0]}] must be > 0, got {v[bad[0]]}")
     return v
+
+
+def m2ll_aicc(
+    chi2: float, n: int, k: int, s: np.ndarray, sigma_known: bool
+) -> tuple[float, float, int]:
+    """``(-2 log L, AICc, n_par)`` of a fit with weighted RSS ``chi2`` and ``k`` parameters."""
+    lvs = float(np.sum(np.log(s**2)))
+    m2ll = _stats.gaussian_m2ll(chi2, n, lvs, sigma_known=sigma_known)
+    n_par = k + (0 if sigma_known else 1)
+    return m2ll, _stats.aicc(m2ll, n_par, n), n_par

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -18,9 +18,10 @@ import pandas as pd
 from foldq.uq import _stats
 
 from .candidate import Candidate, MemoModel
-from .common import as_vector, flist, fnum
+from .common import as_vector
 from .fit import CandidateFit, LooMethod, fit_with_model
-from .gain import BaselineSummary, GainResult, baseline_summary, gain, rmse_intervals
+from .gain import baseline_summary, gain, rmse_intervals
+from .result import VERDICT_RULE, DiagnosisResult, Evidence
 from .structure import StructureResult, covariate_matrix, residual_structure
 
 __all__ = [
@@ -37,195 +38,6 @@ logger = logging.getLogger(__name__)
 
 SigmaMode = Literal["auto", "known", "estimated"]
 
-VERDICT_RULE = (
-    "Candidates are ranked by AICc (lowest first). The cause is the top-ranked candidate "
-    "if and only if (a) its likelihood-ratio p-value against the nested baseline, "
-    "Holm-adjusted over all candidates, is < alpha and (b) its LOO RMSE is below the "
-    "baseline RMSE (the baseline has no fitted parameters, so its LOO RMSE is its RMSE); "
-    "otherwise no cause is named. Other candidates whose AICc is within delta_aicc of the "
-    "cause are 'indistinguishable' from it. 'unexplained' lists the covariates with a "
-    "significant trend (Holm over bias + trends, alpha) in the residuals of the cause, or "
-    "of the baseline when no cause is named; 'unexplained_bias' flags a remaining mean bias."
-)
-
-
-
-
-@dataclass(frozen=True, eq=False)
-class DiagnosisResult:
-    """Outcome of :func:`diagnose`.
-
-    Attributes
-    ----------
-    n_samples : int
-    alpha : float
-    sigma_mode : {"known", "estimated"}
-        Likelihood used for the candidates.
-    sigma_switched : bool
-        ``sigma="auto"`` switched from known to estimated because the best candidate
-        failed the chi-square goodness-of-fit test (the supplied sd is too small).
-    sample_ids : tuple of str or None
-    y, baseline_pred, baseline_pred_sd : numpy.ndarray, shape (n,)
-    covariates : pandas.DataFrame
-    baseline : BaselineSummary
-    structure : StructureResult
-        Structure of the baseline residuals (standardised by ``baseline_pred_sd``).
-    candidates : tuple of CandidateFit
-        Ranked by AICc.
-    p_adjusted : tuple of float
-        Holm-adjusted LR p-values, aligned with ``candidates``.
-    delta_aicc : tuple of float
-        ``aicc - min(aicc)``, aligned with ``candidates``.
-    akaike_weights : tuple of float
-        Akaike weights over the baseline and all candidates, aligned with
-        ``candidates`` (the baseline weight is ``baseline_weight``).
-    baseline_weight : float
-    loo_rmse_ci : tuple of (float, float)
-        Bootstrap interval of each candidate's LOO RMSE, aligned with ``candidates``.
-    baseline_rmse_ci : (float, float)
-    cause : str or None
-    indistinguishable : tuple of str
-    unexplained : tuple of str
-    unexplained_bias : bool
-    cause_structure : StructureResult or None
-        Structure of the residuals of the cause (standardised by its noise sd).
-    gain : GainResult or None
-    evidence : Evidence or None
-        Sample count, caveats and truncated intervals behind the verdict.
-    summary : str
-    verdict_rule : str
-    """
-
-    n_samples: int
-    alpha: float
-    sigma_mode: str
-    sigma_switched: bool
-    sample_ids: tuple[str, ...] | None
-    y: np.ndarray = field(repr=False)
-    baseline_pred: np.ndarray = field(repr=False)
-    baseline_pred_sd: np.ndarray = field(repr=False)
-    covariates: pd.DataFrame = field(repr=False)
-    baseline: BaselineSummary = field(repr=False)
-    structure: StructureResult = field(repr=False)
-    candidates: tuple[CandidateFit, ...] = field(repr=False)
-    p_adjusted: tuple[float, ...] = field(repr=False)
-    delta_aicc: tuple[float, ...] = field(repr=False)
-    akaike_weights: tuple[float, ...] = field(repr=False)
-    baseline_weight: float = field(repr=False)
-    loo_rmse_ci: tuple[tuple[float, float], ...] = field(repr=False)
-    baseline_rmse_ci: tuple[float, float] = field(repr=False)
-    cause: str | None = None
-    indistinguishable: tuple[str, ...] = ()
-    unexplained: tuple[str, ...] = ()
-    unexplained_bias: bool = False
-    cause_structure: StructureResult | None = field(default=None, repr=False)
-    gain: GainResult | None = field(default=None, repr=False)
-    evidence: Evidence | None = field(default=None, repr=False)
-    summary: str = ""
-    verdict_rule: str = field(default=VERDICT_RULE, repr=False)
-
-    def fit(self, name: str) -> CandidateFit:
-        """The fit of candidate ``name``."""
-        for c in self.candidates:
-            if c.name == name:
-                return c
-        raise KeyError(name)
-
-    @property
-    def cause_fit(self) -> CandidateFit | None:
-        """Fit of the named cause, or None."""
-        return None if self.cause is None else self.fit(self.cause)
-
-    @property
-    def baseline_residuals(self) -> np.ndarray:
-        """``y - baseline_pred``."""
-        return self.y - self.baseline_pred
-
-    def to_frame(self) -> pd.DataFrame:
-        """Candidate ranking, one row per candidate (best first).
-
-        ``ci_at_bound`` names the parameters whose interval ends on a search bound (and
-        which end); empty when no interval is truncated.
-        """
-        rows = []
-        for rank, (c, pa, da, w, ci) in enumerate(
-            zip(
-                self.candidates,
-                self.p_adjusted,
-                self.delta_aicc,
-                self.akaike_weights,
-                self.loo_rmse_ci,
-                strict=True,
-            ),
-            start=1,
-        ):
-            rows.append(
-                {
-                    "rank": rank,
-                    "name": c.name,
-                    "params": ", ".join(
-                        f"{p}={v:.4g} [{lo:.4g}, {hi:.4g}]"
-                        for p, v, (lo, hi) in zip(c.params, c.estimate, c.ci, strict=True)
-                    ),
-                    "ci_at_bound": _bound_ends(c),
-                    "aicc": c.aicc,
-                    "delta_aicc": da,
-                    "akaike_weight": w,
-                    "loo_rmse": c.loo_rmse,
-                    "loo_rmse_lo": ci[0],
-                    "loo_rmse_hi": ci[1],
-                    "lr_p": c.lr_p,
-                    "p_adjusted": pa,
-                    "cause": c.name == self.cause,
-                    "indistinguishable": c.name in self.indistinguishable,
-                }
-            )
-        return pd.DataFrame(rows).set_index("name")
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-serialisable dict (keys listed in the class docstring)."""
-        cands = []
-        for c, pa, da, w, ci in zip(
-            self.candidates,
-            self.p_adjusted,
-            self.delta_aicc,
-            self.akaike_weights,
-            self.loo_rmse_ci,
-            strict=True,
-        ):
-            d = c.to_dict(arrays=False)
-            d.update(
-                p_adjusted=fnum(pa),
-                delta_aicc=fnum(da),
-                akaike_weight=fnum(w),
-                loo_rmse_ci=flist(ci),
-            )
-            cands.append(d)
-        return {
-            "n_samples": int(self.n_samples),
-            "alpha": float(self.alpha),
-            "sigma_mode": self.sigma_mode,
-            "sigma_switched": bool(self.sigma_switched),
-            "sample_ids": None if self.sample_ids is None else list(self.sample_ids),
-            "baseline": {
-                **self.baseline.to_dict(),
-                "akaike_weight": fnum(self.baseline_weight),
-                "rmse_ci": flist(self.baseline_rmse_ci),
-            },
-            "structure": self.structure.to_dict(),
-            "candidates": cands,
-            "cause": self.cause,
-            "indistinguishable": list(self.indistinguishable),
-            "unexplained": list(self.unexplained),
-            "unexplained_bias": bool(self.unexplained_bias),
-            "cause_structure": None
-            if self.cause_structure is None
-            else self.cause_structure.to_dict(),
-            "gain": None if self.gain is None else self.gain.to_dict(),
-            "evidence": None if self.evidence is None else self.evidence.to_dict(),
-            "summary": self.summary,
-            "verdict_rule": self.verdict_rule,
-        }
 
 
 
@@ -243,56 +55,6 @@ def min_samples(candidates: Sequence[Candidate]) -> int:
     """Fewest samples :func:`diagnose` needs for these candidates: ``max(3, max k + 2)``."""
     k = max((c.k for c in candidates), default=1)
     return max(MIN_SAMPLES, k + 2)
-
-
-@dataclass(frozen=True)
-class Evidence:
-    """How strong the evidence behind a verdict is (shown beside the verdict).
-
-    Attributes
-    ----------
-    n_samples, min_samples, n_candidates : int
-        Samples used, the fewest the method accepts, candidates scored.
-    sigma_mode : {"known", "estimated"}
-    sigma_switched : bool
-        The supplied sd was too small for the data (overdispersion): F-tests were used.
-    truncated : tuple of str
-        Parameters of the cause (or, without a cause, of the best-ranked candidate) whose
-        interval ends on the search bound of the candidate (``CandidateFit.ci_at_bound``):
-        the data allow values beyond the range that was searched.
-    power : float or None
-        Target power of ``detectable`` (None: not computed; :func:`diagnose` leaves it
-        to the caller, who knows the noise and the effect sizes of interest).
-    detectable : tuple of (str, float, float)
-        ``(candidate, lower, upper)``: smallest departures from the null below / above it
-        that the samples would detect with probability ``power`` (NaN: none in range).
-    caveats : tuple of str
-        Plain sentences, e.g. few samples or a truncated interval.
-    """
-
-    n_samples: int
-    min_samples: int
-    n_candidates: int
-    sigma_mode: str
-    sigma_switched: bool
-    truncated: tuple[str, ...] = ()
-    power: float | None = None
-    detectable: tuple[tuple[str, float, float], ...] = ()
-    caveats: tuple[str, ...] = ()
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-serialisable dict."""
-        return {
-            "n_samples": int(self.n_samples),
-            "min_samples": int(self.min_samples),
-            "n_candidates": int(self.n_candidates),
-            "sigma_mode": self.sigma_mode,
-            "sigma_switched": bool(self.sigma_switched),
-            "truncated": list(self.truncated),
-            "power": fnum(self.power),
-            "detectable": {n: [fnum(lo), fnum(hi)] for n, lo, hi in self.detectable},
-            "caveats": list(self.caveats),
-        }
 
 
 @dataclass(frozen=True)
@@ -449,16 +211,6 @@ def _evidence(
     for p in truncated:
         caveats.append(f"the interval of {focus.name}.{p} is truncated by its search range")
     return Evidence(n, need, n_cands, mode, switched, truncated, caveats=tuple(caveats))
-
-
-def _bound_ends(c: CandidateFit) -> str:
-    """E.g. ``"eps (lower)"``: parameters whose interval ends on a search bound."""
-    out = []
-    for p, (a, b) in zip(c.params, c.ci_at_bound, strict=True):
-        ends = [e for e, f in (("lower", a), ("upper", b)) if f]
-        if ends:
-            out.append(f"{p} ({' and '.join(ends)})")
-    return ", ".join(out)
 
 
 def _fmt_params(c: CandidateFit) -> str:

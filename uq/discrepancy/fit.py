@@ -58,193 +58,21 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
-import pandas as pd
 from foldq.uq import _stats
 from scipy import optimize, stats
 
 from .candidate import Candidate, MemoModel
-from .common import as_vector, flist, fnum
+from .common import as_vector, m2ll_aicc
+from .result import CandidateFit
 
 __all__ = ["CandidateFit", "LooMethod", "fit_candidate", "fit_with_model", "m2ll_aicc"]
 
 logger = logging.getLogger(__name__)
 
 LooMethod = Literal["gn", "exact", "none"]
-
-
-@dataclass(frozen=True, eq=False)
-class CandidateFit:
-    """Fit, intervals, LR test and LOO predictions of one candidate.
-
-    Attributes
-    ----------
-    name, params, story : str, tuple of str, str
-        From the candidate.
-    estimate, se : tuple of float
-        Weighted least-squares estimate and Wald standard error (Jacobian).
-    ci : tuple of (float, float)
-        Profile-likelihood interval at ``ci_level`` for each parameter.
-    ci_at_bound : tuple of (bool, bool)
-        Whether each interval end was clipped at a parameter bound (the search range):
-        such an interval is truncated, the data allow values beyond it.
-    bounds : tuple of (float, float)
-        The candidate's search range of each parameter.
-    ci_method, ci_level : str, float
-    sigma_known : bool
-        Known-sd likelihood (True) or noise scale profiled out (False).
-    scale : float
-        ``phi_hat`` (1.0 when sigma is known).
-    chi2, chi2_null : float
-        Weighted residual sums of squares at the estimate and at ``null``.
-    n, n_par : int
-        Samples and estimated parameters (``k`` plus 1 if the scale is estimated).
-    m2ll, aicc, null_aicc : float
-        ``-2 log L`` and AICc of the candidate and of its null (the baseline).
-    lr_stat, lr_p, lr_test : float, float, str
-        Likelihood-ratio statistic, p-value and reference distribution.
-    gof_p : float
-        Goodness of fit ``P(chi2_{n-k} >= chi2)`` (known sigma; NaN otherwise).
-    y, sd, null_pred, fitted, loo_pred, loo_sd : numpy.ndarray, shape (n,)
-        Data, per-sample scale ``s_i``, prediction at ``null``, prediction at the
-        estimate, LOO predictions and LOO predictive sd.
-    loo_rmse, null_rmse : float
-        RMSE of the LOO predictions and of the null prediction (output units).
-    loo_method : str
-    n_predict_calls : int
-        Number of distinct ``predict`` evaluations used by this fit.
-    converged : bool
-        Whether the full-data optimiser reported success.
-    """
-
-    name: str
-    params: tuple[str, ...]
-    story: str
-    estimate: tuple[float, ...]
-    se: tuple[float, ...]
-    ci: tuple[tuple[float, float], ...]
-    ci_at_bound: tuple[tuple[bool, bool], ...]
-    bounds: tuple[tuple[float, float], ...]
-    ci_method: str
-    ci_level: float
-    sigma_known: bool
-    scale: float
-    chi2: float
-    chi2_null: float
-    n: int
-    n_par: int
-    m2ll: float
-    aicc: float
-    null_aicc: float
-    lr_stat: float
-    lr_p: float
-    lr_test: str
-    gof_p: float
-    y: np.ndarray = field(repr=False)
-    sd: np.ndarray = field(repr=False)
-    null_pred: np.ndarray = field(repr=False)
-    fitted: np.ndarray = field(repr=False)
-    loo_pred: np.ndarray = field(repr=False)
-    loo_sd: np.ndarray = field(repr=False)
-    loo_rmse: float
-    null_rmse: float
-    loo_method: str
-    n_predict_calls: int
-    converged: bool
-
-    @property
-    def params_dict(self) -> dict[str, float]:
-        """Parameter name -> estimate."""
-        return dict(zip(self.params, self.estimate, strict=True))
-
-    @property
-    def ci_dict(self) -> dict[str, tuple[float, float]]:
-        """Parameter name -> (lo, hi)."""
-        return dict(zip(self.params, self.ci, strict=True))
-
-    @property
-    def at_bound(self) -> tuple[bool, ...]:
-        """Per parameter: whether its interval ends on a search bound (either end)."""
-        return tuple(bool(a or b) for a, b in self.ci_at_bound)
-
-    @property
-    def noise_sd(self) -> np.ndarray:
-        """Per-sample noise sd of the fitted likelihood, ``scale * sd`` (output units)."""
-        return self.scale * self.sd
-
-    def to_frame(self) -> pd.DataFrame:
-        """One row per parameter: estimate, Wald se, profile interval."""
-        return pd.DataFrame(
-            {
-                "estimate": self.estimate,
-                "se": self.se,
-                "ci_lo": [c[0] for c in self.ci],
-                "ci_hi": [c[1] for c in self.ci],
-                "lo_at_bound": [b[0] for b in self.ci_at_bound],
-                "hi_at_bound": [b[1] for b in self.ci_at_bound],
-            },
-            index=pd.Index(self.params, name="param"),
-        )
-
-    def loo_frame(self) -> pd.DataFrame:
-        """Per-sample data, fitted, LOO prediction and LOO predictive sd."""
-        return pd.DataFrame(
-            {
-                "y": self.y,
-                "null_pred": self.null_pred,
-                "fitted": self.fitted,
-                "loo_pred": self.loo_pred,
-                "loo_sd": self.loo_sd,
-            }
-        )
-
-    def to_dict(self, *, arrays: bool = True) -> dict[str, Any]:
-        """JSON-serialisable dict (per-sample arrays as lists unless ``arrays=False``)."""
-        d: dict[str, Any] = {
-            "name": self.name,
-            "story": self.story,
-            "params": {p: fnum(v) for p, v in self.params_dict.items()},
-            "se": {p: fnum(v) for p, v in zip(self.params, self.se, strict=True)},
-            "ci": {p: [fnum(c[0]), fnum(c[1])] for p, c in self.ci_dict.items()},
-            "ci_at_bound": {
-                p: [bool(b[0]), bool(b[1])]
-                for p, b in zip(self.params, self.ci_at_bound, strict=True)
-            },
-            "at_bound": {p: b for p, b in zip(self.params, self.at_bound, strict=True)},
-            "bounds": {
-                p: [fnum(b[0]), fnum(b[1])] for p, b in zip(self.params, self.bounds, strict=True)
-            },
-            "ci_method": self.ci_method,
-            "ci_level": float(self.ci_level),
-            "sigma_known": bool(self.sigma_known),
-            "scale": fnum(self.scale),
-            "chi2": fnum(self.chi2),
-            "chi2_null": fnum(self.chi2_null),
-            "n": int(self.n),
-            "n_par": int(self.n_par),
-            "m2ll": fnum(self.m2ll),
-            "aicc": fnum(self.aicc),
-            "null_aicc": fnum(self.null_aicc),
-            "lr_stat": fnum(self.lr_stat),
-            "p_value": fnum(self.lr_p),
-            "lr_test": self.lr_test,
-            "gof_p": fnum(self.gof_p),
-            "loo_rmse": fnum(self.loo_rmse),
-            "null_rmse": fnum(self.null_rmse),
-            "loo_method": self.loo_method,
-            "n_predict_calls": int(self.n_predict_calls),
-            "converged": bool(self.converged),
-        }
-        if arrays:
-            d.update(
-                fitted=flist(self.fitted),
-                loo_pred=flist(self.loo_pred),
-                loo_sd=flist(self.loo_sd),
-            )
-        return d
 
 
 def _fd_jacobian(
@@ -603,16 +431,6 @@ class _Fitter:
         if mixture:
             name += " weights " + "/".join(f"{v:.3g}" for v in w)
         return float(stat), float(p), name
-
-
-def m2ll_aicc(
-    chi2: float, n: int, k: int, s: np.ndarray, sigma_known: bool
-) -> tuple[float, float, int]:
-    """``(-2 log L, AICc, n_par)`` of a fit with weighted RSS ``chi2`` and ``k`` parameters."""
-    lvs = float(np.sum(np.log(s**2)))
-    m2ll = _stats.gaussian_m2ll(chi2, n, lvs, sigma_known=sigma_known)
-    n_par = k + (0 if sigma_known else 1)
-    return m2ll, _stats.aicc(m2ll, n_par, n), n_par
 
 
 def fit_with_model(

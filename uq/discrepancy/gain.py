@@ -11,15 +11,17 @@ bootstrap over samples (predictions held fixed).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 from foldq.uq import _stats
 from scipy import stats
 
-from .common import flist, fnum
-from .fit import CandidateFit, m2ll_aicc
+from .common import flist, fnum, m2ll_aicc
+
+if TYPE_CHECKING:
+    from .result import CandidateFit
 
 __all__ = [
     "BaselineSummary",

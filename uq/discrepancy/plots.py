@@ -14,7 +14,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from scipy import stats
 
-from .diagnose import DiagnosisResult
+from .result import DiagnosisResult
 
 __all__ = ["plot_residuals", "plot_ranking", "plot_predicted_vs_observed"]
 
