@@ -529,12 +529,6 @@ def check_samples(df: pd.DataFrame, fixed: dict | None = None,
         model keyword) is outside the model's range; the message names the row, the sample,
         the field and the allowed range.
     """
-    n = len(df)
-    if n < MIN_SAMPLES:
-        raise ValueError(
-            f"{what}: {n} sample(s); the diagnosis needs at least {MIN_SAMPLES} "
-            f"(residual structure tests and leave-one-out refits)"
-        )
     samples = _samples(df, fixed or {})
     for i, s in enumerate(samples):
         try:
@@ -542,6 +536,11 @@ def check_samples(df: pd.DataFrame, fixed: dict | None = None,
         except ValueError as exc:
             raise ValueError(f"{what}: data row {i + 1}, sample {df['sample'].iloc[i]!r}: "
                              f"{' '.join(str(exc).split())}") from None
+    if len(df) < MIN_SAMPLES:
+        raise ValueError(
+            f"{what}: {len(df)} sample(s); the diagnosis needs at least {MIN_SAMPLES} "
+            f"(residual structure tests and leave-one-out refits)"
+        )
     return samples
 
 

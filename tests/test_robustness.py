@@ -28,7 +28,8 @@ ROOT = Path(__file__).resolve().parent.parent
 _SCRIPT = Path(sys.executable).parent / "foldq"  # the console script of the venv
 FOLDQ = [str(_SCRIPT)] if _SCRIPT.exists() else [sys.executable, "-m", "foldq.studies.cli"]
 
-GOOD_CSV = "sample,h_gel,h_pdms,angle_deg\n1,0.923,0.492,52.4\n2,0.779,0.473,48.1\n"
+GOOD_CSV = ("sample,h_gel,h_pdms,angle_deg\n1,0.923,0.492,52.4\n2,0.779,0.473,48.1\n"
+            "3,0.586,0.369,64.0\n")  # diagnose needs >= 3 samples
 SENTINEL = b'{"earlier": "results"}\n'
 
 TINY = tiny_uq_fold_toml("results")
