@@ -7,7 +7,7 @@ Wires the generic engine :mod:`uq.discrepancy` to the physical mechanisms of
    sd from the material uncertainty (E_gel 22 +/- 11 kPa, E_pdms 2000 +/- 188 kPa, nu_gel
    0.28 +/- 0.015, swelling strain +/- 0.02) propagated by central differences at +/- 1 sd
    (delta method), plus the measurement noise.
-2. *Candidates*: for each mechanism and sample the FE model is solved on a grid of the
+2. *Candidates* (:mod:`studies.mechanism_fe`): for each mechanism and sample the FE model is solved on a grid of the
    mechanism parameter spanning its physical bounds, sweeping outward from the null value
    with warm starts (one solver, previous solution as initial guess; a failed solve is
    retried once from rest and otherwise recorded as NaN); a cubic spline through the
@@ -26,8 +26,11 @@ Covariates tested: every numeric column of the input except the angles, plus
 Every FE solve goes through :func:`uq.evaluate`, so with a run store (``config.store``) a
 rerun, or another data set on the same sample geometries, repeats no solve.
 
-Synthetic campaigns (:func:`synthetic_campaign`, :func:`synthetic_truth`) generate data with a
-known cause for the tests and the benchmark (:func:`bench`).
+The FE functions (baseline sensitivities, mechanism grids, spline candidates) are in
+:mod:`studies.mechanism_fe`, the measurement schema and reader in :mod:`studies.measured`,
+and synthetic campaigns with a known cause, the simulated power and the benchmark in
+:mod:`studies.discrepancy_bench` (all re-exported here). Every input is validated before the
+first FE solve (:func:`check_samples`, :mod:`studies.budget`).
 """
 
 from __future__ import annotations
@@ -45,13 +48,22 @@ from typing import Any
 import numpy as np
 import pandas as pd
 from foldq import model, uq
-from foldq.model.mechanisms import MECHANISMS, mechanism_params
+from foldq.model.mechanisms import MECHANISMS
 from foldq.uq import discrepancy as disc
-from scipy.interpolate import CubicSpline
 
 from . import io, measured
 from .io import jsonable
 from .measured import read_measurements
+from .mechanism_fe import (
+    MATERIAL_SD,
+    MIN_GRID_POINTS,
+    MechanismGrid,
+    baseline_sensitivity,
+    build_candidate,
+    fe_angle,
+    grid_values,
+    mechanism_grid,
+)
 from .provenance import model_store_id, provenance
 
 log = logging.getLogger(__name__)
@@ -63,7 +75,6 @@ __all__ = [
     "run",
     "write",
     "read_measurements",
-    "bench",
     "mechanism_grid",
     "baseline_sensitivity",
     "fe_angle",
@@ -71,259 +82,30 @@ __all__ = [
     "build_candidate",
     "check_samples",
     "detectable_effects",
-    "simulated_power",
-    "synthetic_campaign",
-    "synthetic_truth",
+    "MATERIAL_SD",
+    "MIN_GRID_POINTS",
 ]
+
+_MOVED = ("bench", "simulated_power", "synthetic_campaign", "synthetic_truth")
+
+
+def __getattr__(name: str) -> Any:
+    """Synthetic campaigns, power simulation and the benchmark live in
+    :mod:`studies.discrepancy_bench` (imported on first use)."""
+    if name in _MOVED:
+        from . import discrepancy_bench
+
+        return getattr(discrepancy_bench, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "results" / "discrepancy"
 PAPER_DATA = Path(__file__).resolve().parent / "data" / "paper_samples.csv"
 
-#: Material uncertainty propagated into the baseline's predictive sd (1 sd each).
-MATERIAL_SD = {"E_gel": 11.0, "E_pdms": 188.0, "nu_gel": 0.015, "swelling_strain": 0.02}
 #: Keywords of a sample passed to the model (besides thicknesses) when present as columns.
 SAMPLE_KEYS = measured.SAMPLE_KEYS
-#: Fewest converged grid points per sample a spline surrogate is built from.
-MIN_GRID_POINTS = 4
 #: Fewest samples a study accepts (the engine's minimum for one-parameter candidates).
 MIN_SAMPLES = disc.MIN_SAMPLES
-
-
-# ------------------------------------------------------------------------ FE functions
-_MODELS: dict[str, model.FoldModel] = {}
-
-
-def _fold_model(warm: str) -> model.FoldModel:
-    """One cached :class:`model.FoldModel` per warm-start mode and process."""
-    fm = _MODELS.get(warm)
-    if fm is None:
-        fm = _MODELS[warm] = model.FoldModel(warm=warm)
-    return fm
-
-
-def _solve_robust(fm: model.FoldModel, kw: dict) -> float:
-    """Fold angle (deg) with ``fm``; on failure retry once from rest (raises if that fails)."""
-    try:
-        return fm.solve(**kw).angle_deg
-    except model.FoldSolveError:
-        log.info("warm-started solve failed for %s; retrying from rest", kw)
-        return model.FoldModel(warm=None).solve(**kw).angle_deg
-
-
-def fe_angle(mechanism: str | None = None, value: float = 0.0, **sample: Any) -> float:
-    """FE fold angle (deg) of one sample with ``mechanism`` at ``value`` (None: baseline).
-
-    Starts Newton from the solution of the default parameters (``warm="reference"``), so the
-    number depends on the inputs only, and retries from rest if that fails.
-
-    Parameters
-    ----------
-    mechanism : str or None
-        A key of :data:`model.mechanisms.MECHANISMS`.
-    value : float
-        The mechanism's parameter (ignored when ``mechanism`` is None).
-    **sample
-        Keywords of :meth:`model.FoldModel.solve` (``h_gel``, ``h_pdms`` in mm, ...).
-    """
-    kw = mechanism_params(mechanism, float(value), sample) if mechanism else dict(sample)
-    return _solve_robust(_fold_model("reference"), kw)
-
-
-def mechanism_grid(name: str, values: Sequence[float], **sample: Any) -> np.ndarray:
-    """Fold angles (deg) of one sample on a grid of mechanism ``name``'s parameter.
-
-    The grid is solved outward from the point nearest the null value, each solve warm-started
-    from its neighbour (deterministic: the sweep order depends on ``values`` only). A failed
-    solve is retried once from rest; if that fails too the angle is NaN and the sweep goes on
-    from the last converged neighbour.
-
-    Returns
-    -------
-    numpy.ndarray, shape (len(values),)
-    """
-    values = np.asarray(values, dtype=float)
-    null = MECHANISMS[name].null
-    start = int(np.argmin(np.abs(values - null)))
-    order = list(range(start, len(values))) + list(range(start - 1, -1, -1))
-    out = np.full(len(values), np.nan)
-    fm = model.FoldModel(warm="previous")
-    for i in order:
-        if i == start - 1:  # second branch: restart the warm chain from the null solution
-            fm = model.FoldModel(warm="previous")
-            try:
-                fm.solve(**mechanism_params(name, float(values[start]), sample))
-            except model.FoldSolveError:
-                fm = model.FoldModel(warm="previous")
-        try:
-            out[i] = _solve_robust(fm, mechanism_params(name, float(values[i]), sample))
-        except (model.FoldSolveError, ValueError) as err:
-            log.warning("mechanism %s=%g failed for %s: %s", name, values[i], sample, err)
-    return out
-
-
-def baseline_sensitivity(**sample: Any) -> np.ndarray:
-    """Angle and one-sd perturbations of one sample (deg).
-
-    Returns
-    -------
-    numpy.ndarray, shape (1 + 2 len(MATERIAL_SD),)
-        ``[angle, angle(p + sd), angle(p - sd) for p in MATERIAL_SD]``; a failed perturbed
-        solve gives NaN (that input then contributes nothing to the predictive sd), a failed
-        central solve raises.
-    """
-    d = model.defaults()
-    fm = model.FoldModel(warm="previous")
-    out = [_solve_robust(fm, dict(sample))]
-    for p, sd in MATERIAL_SD.items():
-        for sgn in (1.0, -1.0):
-            try:
-                out.append(_solve_robust(fm, {**sample, p: d[p] + sgn * sd}))
-            except (model.FoldSolveError, ValueError) as err:
-                log.warning("baseline %s %+g sd failed for %s: %s", p, sgn, sample, err)
-                out.append(float("nan"))
-    return np.asarray(out)
-
-
-def grid_values(name: str, n: int) -> tuple[float, ...]:
-    """``n`` grid values across the mechanism's bounds, always containing the null."""
-    if n < MIN_GRID_POINTS:
-        raise ValueError(f"grid_points must be >= {MIN_GRID_POINTS}, got {n}")
-    m = MECHANISMS[name]
-    lo, hi = m.bounds
-    g = np.linspace(lo, hi, n)
-    g[np.argmin(np.abs(g - m.null))] = m.null
-    return tuple(float(v) for v in g)
-
-
-# -------------------------------------------------------------------------- candidates
-@dataclass(frozen=True, eq=False)
-class MechanismGrid:
-    """FE grid of one mechanism over all samples, and what became of it.
-
-    Attributes
-    ----------
-    name : str
-    values : numpy.ndarray, shape (g,)
-        Grid of the mechanism parameter.
-    angles : numpy.ndarray, shape (n, g)
-        Fold angles (deg); NaN where the FE solve failed.
-    bounds : (float, float) or None
-        Parameter range the candidate is fitted on (every sample has converged grid points
-        at both ends); None when dropped.
-    dropped : str or None
-        Why the candidate was not scored (None if it was).
-    """
-
-    name: str
-    values: np.ndarray
-    angles: np.ndarray
-    bounds: tuple[float, float] | None
-    dropped: str | None
-
-    @property
-    def n_failed(self) -> int:
-        """Number of failed FE solves in the grid."""
-        return int(np.isnan(self.angles).sum())
-
-    def failed_points(self, sample_ids: Sequence[str]) -> list[dict[str, Any]]:
-        """``[{"sample": id, "value": v}, ...]`` of the failed solves."""
-        rows, cols = np.nonzero(np.isnan(self.angles))
-        return [{"sample": str(sample_ids[i]), "value": float(self.values[j])}
-                for i, j in zip(rows, cols, strict=True)]
-
-    def to_dict(self, sample_ids: Sequence[str]) -> dict[str, Any]:
-        """JSON-serialisable summary (no grid arrays)."""
-        m = MECHANISMS[self.name]
-        return {
-            "param": m.param,
-            "unit": m.unit,
-            "physical_bounds": list(m.bounds),
-            "bounds": None if self.bounds is None else [float(b) for b in self.bounds],
-            "grid_points": int(self.values.size),
-            "fe_solves": int(self.angles.size),
-            "n_failed": self.n_failed,
-            "failed": self.failed_points(sample_ids),
-            "dropped": self.dropped,
-        }
-
-    def to_frame(self, sample_ids: Sequence[str]) -> pd.DataFrame:
-        """Long table: mechanism, sample, value, angle_deg."""
-        n, g = self.angles.shape
-        return pd.DataFrame({
-            "mechanism": self.name,
-            "sample": np.repeat(np.asarray(sample_ids, dtype=str), g),
-            "value": np.tile(self.values, n),
-            "angle_deg": self.angles.ravel(),
-        })
-
-
-def build_candidate(name: str, values: Any, angles: Any,
-                    sample_ids: Sequence[str] | None = None,
-                    ) -> tuple[disc.Candidate | None, MechanismGrid]:
-    """Spline surrogate candidate of mechanism ``name`` from its FE grid.
-
-    Parameters
-    ----------
-    name : str
-        A key of :data:`model.mechanisms.MECHANISMS`.
-    values : array_like, shape (g,)
-        Increasing grid of the parameter (containing the null).
-    angles : array_like, shape (n, g)
-        FE angles (deg), NaN where a solve failed.
-    sample_ids : sequence of str, optional
-        For messages.
-
-    Returns
-    -------
-    candidate : uq.discrepancy.Candidate or None
-        None when the grid cannot support a surrogate (reason in ``grid.dropped``).
-    grid : MechanismGrid
-
-    Notes
-    -----
-    The fitting range is ``[max_i lo_i, min_i hi_i]`` where ``lo_i``/``hi_i`` are the
-    smallest/largest converged grid values of sample ``i``; inside it each sample's spline
-    interpolates its converged points (an interior failure is bridged, nothing is
-    extrapolated). The candidate is dropped if that range excludes the null or holds fewer
-    than :data:`MIN_GRID_POINTS` converged points for some sample.
-    """
-    m = MECHANISMS[name]
-    vals = np.asarray(values, dtype=float)
-    rows = np.atleast_2d(np.asarray(angles, dtype=float))
-    n = rows.shape[0]
-    ids = [str(s) for s in sample_ids] if sample_ids is not None else [str(i) for i in range(n)]
-    ok = np.isfinite(rows)
-
-    def dropped(reason: str) -> tuple[None, MechanismGrid]:
-        log.warning("candidate %s dropped: %s", name, reason)
-        return None, MechanismGrid(name, vals, rows, None, reason)
-
-    empty = [ids[i] for i in range(n) if not ok[i].any()]
-    if empty:
-        return dropped(f"no converged grid point for sample(s) {empty}")
-    lo = max(float(vals[ok[i]].min()) for i in range(n))
-    hi = min(float(vals[ok[i]].max()) for i in range(n))
-    if not lo <= m.null <= hi:
-        return dropped(f"converged range [{lo:g}, {hi:g}] excludes the null {m.null:g}")
-    inside = (vals >= lo) & (vals <= hi)
-    counts = (ok & inside).sum(axis=1)
-    few = [ids[i] for i in range(n) if counts[i] < MIN_GRID_POINTS]
-    if few:
-        return dropped(f"fewer than {MIN_GRID_POINTS} converged grid points in "
-                       f"[{lo:g}, {hi:g}] for sample(s) {few}")
-    if (lo, hi) != tuple(m.bounds):
-        log.info("candidate %s fitted on [%g, %g] (physical bounds %s: failed FE solves)",
-                 name, lo, hi, m.bounds)
-    splines = [CubicSpline(vals[ok[i]], rows[i, ok[i]]) for i in range(n)]
-
-    def predict(theta: np.ndarray, _s=tuple(splines), _lo=lo, _hi=hi) -> np.ndarray:
-        t = float(np.clip(theta[0], _lo, _hi))
-        return np.array([float(s(t)) for s in _s])
-
-    cand = disc.Candidate(name=name, params=(m.param,), x0=(m.null,), bounds=((lo, hi),),
-                          null=(m.null,), predict=predict, story=m.story)
-    return cand, MechanismGrid(name, vals, rows, (lo, hi), None)
 
 
 # ------------------------------------------------------------------------------ study
@@ -491,14 +273,16 @@ class DiscrepancyResult:
         return self.diagnosis.to_frame()
 
 
-def _samples(df: pd.DataFrame, fixed: dict) -> list[dict]:
+def sample_keywords(df: pd.DataFrame, fixed: dict) -> list[dict]:
+    """Model keywords of each sample: ``fixed`` plus the :data:`SAMPLE_KEYS` columns."""
     return [
         {**fixed, **{k: float(row[k]) for k in SAMPLE_KEYS if k in df.columns}}
         for _, row in df.iterrows()
     ]
 
 
-def _store(store: Any) -> uq.RunStore | None:
+def open_store(store: Any) -> uq.RunStore | None:
+    """A run store from a store object, a path (:class:`uq.SQLiteStore`) or None."""
     if store is None or isinstance(store, uq.RunStore):
         return store
     return uq.SQLiteStore(store)
@@ -529,7 +313,7 @@ def check_samples(df: pd.DataFrame, fixed: dict | None = None,
         model keyword) is outside the model's range; the message names the row, the sample,
         the field and the allowed range.
     """
-    samples = _samples(df, fixed or {})
+    samples = sample_keywords(df, fixed or {})
     for i, s in enumerate(samples):
         try:
             model.check_params(s)
@@ -643,7 +427,7 @@ def run(config: DiscrepancyConfig | None = None) -> DiscrepancyResult:
     _check_budget(cfg, len(df), what)
     ids = [str(s) for s in df["sample"]]
     n = len(samples)
-    common = {"executor": cfg.executor, "store": _store(cfg.store), "progress": cfg.progress}
+    common = {"executor": cfg.executor, "store": open_store(cfg.store), "progress": cfg.progress}
     pred, mat_sd, pred_sd, noise, n_base = _baseline(df, cfg, samples, common)
     t_base = time.perf_counter() - t0
     t1 = time.perf_counter()
@@ -842,195 +626,6 @@ def _with_power(diag: disc.DiagnosisResult, cands: Sequence[disc.Candidate],
     return replace(diag, evidence=replace(diag.evidence, power=power, detectable=det))
 
 
-def simulated_power(res: DiscrepancyResult, mechanism: str, values: Sequence[float],
-                    n_rep: int = 100, noise_sd: float | None = None,
-                    rng: Any = None) -> pd.DataFrame:
-    """Monte Carlo power of the verdict on the study's own samples (surrogates, no FE).
-
-    Data are ``spline_mechanism(value) + N(0, noise_sd^2)`` at the study's samples; each
-    replicate runs the full :func:`uq.discrepancy.diagnose` verdict with the study's
-    candidates and baseline.
-
-    Parameters
-    ----------
-    res : DiscrepancyResult
-    mechanism : str
-        The hidden cause (a scored candidate).
-    values : sequence of float
-        Its sizes to try.
-    n_rep : int
-        Replicates per size.
-    noise_sd : float, optional
-        Default: the study's ``angle_sd``.
-    rng : int or numpy.random.Generator, optional
-
-    Returns
-    -------
-    pandas.DataFrame
-        Per value: ``named`` (cause is the mechanism or indistinguishable from it),
-        ``any_cause``, ``covered`` (its 95 % interval covers the value) rates and ``n_rep``.
-    """
-    gen = np.random.default_rng(rng)
-    diag = res.diagnosis
-    noise_sd = res.config.angle_sd if noise_sd is None else noise_sd
-    if noise_sd is None:
-        raise ValueError("noise_sd is needed when the study estimated the noise scale")
-    cand = res.candidate(mechanism)
-    rows = []
-    for v in values:
-        mu = cand.predict(np.array([float(v)]))
-        named = anyc = cov = 0
-        for _ in range(n_rep):
-            y = mu + gen.normal(0.0, noise_sd, mu.size)
-            d = disc.diagnose(y, np.full(mu.size, noise_sd), diag.baseline_pred,
-                              diag.baseline_pred_sd, diag.covariates, res.candidates,
-                              rng=gen, n_perm=199, n_boot=99)
-            anyc += d.cause is not None
-            named += d.cause is not None and mechanism in (d.cause, *d.indistinguishable)
-            lo, hi = d.fit(mechanism).ci[0]
-            cov += lo <= v <= hi
-        rows.append({"mechanism": mechanism, "value": float(v), "named": named / n_rep,
-                     "any_cause": anyc / n_rep, "covered": cov / n_rep, "n_rep": n_rep})
-    return pd.DataFrame(rows)
-
-
-# ----------------------------------------------------------------- synthetic data
-def synthetic_campaign(n: int = 24, rng: Any = None) -> pd.DataFrame:
-    """Thicknesses spread like a printing campaign (mm): gel 0.55-0.95, PDMS correlated.
-
-    Parameters
-    ----------
-    n : int
-        Number of samples.
-    rng : int or numpy.random.Generator, optional
-
-    Returns
-    -------
-    pandas.DataFrame
-        ``sample``, ``h_gel``, ``h_pdms`` (mm, rounded to 1 um).
-    """
-    rng = np.random.default_rng(rng)
-    h_gel = rng.uniform(0.55, 0.95, n)
-    h_pdms = np.clip(0.37 + 0.3 * (h_gel - 0.55) + rng.normal(0, 0.02, n), 0.34, 0.52)
-    return pd.DataFrame({"sample": [f"s{i + 1:02d}" for i in range(n)],
-                         "h_gel": np.round(h_gel, 3), "h_pdms": np.round(h_pdms, 3)})
-
-
-def synthetic_truth(campaign: pd.DataFrame, mechanism: str | None, value: float = 0.0,
-                    fixed: dict | None = None, *, executor: Any = "serial",
-                    store: Any = None) -> np.ndarray:
-    """Noise-free FE fold angles (deg) of a campaign with one mechanism switched on.
-
-    Parameters
-    ----------
-    campaign : pandas.DataFrame
-        ``h_gel``, ``h_pdms`` (mm) per sample, e.g. from :func:`synthetic_campaign`.
-    mechanism : str or None
-        Mechanism switched on (None: the baseline model).
-    value : float
-        Its parameter.
-    fixed : dict, optional
-        Model keywords applied to every sample.
-    executor, store
-        Passed to :func:`uq.evaluate` (one :func:`fe_angle` solve per sample).
-
-    Returns
-    -------
-    numpy.ndarray, shape (n,)
-        NaN where the solve failed.
-    """
-    tasks = [{"mechanism": mechanism, "value": float(value), **s}
-             for s in _samples(campaign, fixed or {})]
-    ev = uq.evaluate(fe_angle, tasks, executor=executor, store=_store(store), progress=False,
-                     model_id=model_store_id("fe-angle"))
-    return np.asarray(ev.outputs, dtype=float)
-
-
-# ---------------------------------------------------------------------------- bench
-def _cpu_seconds() -> float:
-    """CPU time (user + system, s) of this process and its finished children."""
-    import resource
-
-    own = resource.getrusage(resource.RUSAGE_SELF)
-    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
-
-
-def bench(n: int = 24, mechanism: str = "gel_modulus_scale", value: float = 1.3,
-          noise_sd: float = 1.5, grid_points: int = 7, seed: int = 5,
-          out: str | PathLike[str] | None = RESULTS / "bench.json",
-          executor: Any = None) -> dict[str, Any]:
-    """Time a full study on a synthetic campaign with one cause, from an empty store.
-
-    Builds every FE surrogate, fits all six candidates and checks the spline against the FE
-    truth at the true value for every sample.
-
-    Parameters
-    ----------
-    n : int
-        Samples of the campaign.
-    mechanism, value : str, float
-        The hidden cause and its size.
-    noise_sd : float
-        Angle noise (deg).
-    grid_points : int
-        FE grid per sample and mechanism.
-    seed : int
-        Seed of campaign, noise and study.
-    out : path or None
-        JSON file written (None: not written).
-    executor
-        Passed to :func:`uq.evaluate`.
-
-    Returns
-    -------
-    dict
-        Seconds (baseline FE, grids, fits, total, truth), FE solves, spline errors (deg),
-        the verdict and the fitted parameter with its interval.
-    """
-    import os
-
-    rng = np.random.default_rng(seed)
-    camp = synthetic_campaign(n, rng)
-    load0 = os.getloadavg()[0]
-    cpu0 = _cpu_seconds()
-    t0 = time.perf_counter()
-    truth = synthetic_truth(camp, mechanism, value, executor=executor)
-    t_truth = time.perf_counter() - t0
-    df = camp.assign(angle_deg=truth + rng.normal(0.0, noise_sd, n))
-    res = run(DiscrepancyConfig(data=df, grid_points=grid_points, angle_sd=noise_sd,
-                                seed=seed, executor=executor))
-    spl = res.candidate(mechanism).predict(np.array([value]))
-    err = spl - truth
-    diag = res.diagnosis
-    fit = diag.fit(mechanism)
-    report = {
-        "n_samples": n, "mechanism": mechanism, "value": value, "noise_sd_deg": noise_sd,
-        "grid_points": grid_points, "cpus": os.cpu_count(),
-        "load_average_1min": {"start": load0, "end": os.getloadavg()[0]},
-        "seconds": {**jsonable(res.seconds), "truth_fe": t_truth},
-        "cpu_seconds": _cpu_seconds() - cpu0,
-        "fe_solves": res.fe_solves,
-        "fe_solves_truth": n,
-        "spline_vs_fe_at_truth_deg": {"max_abs": float(np.nanmax(np.abs(err))),
-                                      "rms": float(np.sqrt(np.nanmean(err**2)))},
-        "surrogate_check": jsonable(res.surrogate_check),
-        "grid_failures": res.grid_failures,
-        "dropped": res.dropped,
-        "cause": diag.cause,
-        "indistinguishable": list(diag.indistinguishable),
-        "estimate": float(fit.estimate[0]),
-        "ci": [float(v) for v in fit.ci[0]],
-        "ci_covers_truth": bool(fit.ci[0][0] <= value <= fit.ci[0][1]),
-    }
-    report["provenance"] = provenance({"bench": "discrepancy", "n": n, "mechanism": mechanism,
-                                       "value": value, "grid_points": grid_points}, seed=seed)
-    if out is not None:
-        Path(out).parent.mkdir(parents=True, exist_ok=True)
-        io.write_json(out, report)
-    return report
-
-
 if __name__ == "__main__":
     import argparse
 
@@ -1040,6 +635,8 @@ if __name__ == "__main__":
     args = ap.parse_args()
     logging.basicConfig(level=logging.INFO)
     if args.bench:
+        from foldq.studies.discrepancy_bench import bench
+
         print(json.dumps(bench(), indent=2))
     else:
         r = run(DiscrepancyConfig(out=RESULTS, progress=True))
