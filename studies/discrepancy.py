@@ -8,8 +8,8 @@ Wires the generic engine :mod:`uq.discrepancy` to the physical mechanisms of
    0.28 +/- 0.015, swelling strain +/- 0.02) propagated by central differences at +/- 1 sd
    (delta method), plus the measurement noise.
 2. *Candidates* (:mod:`studies.mechanism_fe`): for each mechanism and sample the FE model
-   is solved on a grid of the mechanism parameter spanning its physical bounds, sweeping outward from the null value
-   with warm starts (one solver, previous solution as initial guess; a failed solve is
+   is solved on a grid of the mechanism parameter spanning its physical bounds, sweeping
+   outward from the null value with warm starts (one solver, previous solution as initial guess; a failed solve is
    retried once from rest and otherwise recorded as NaN); a cubic spline through the
    converged grid points is the per-sample surrogate that the fits call. Each candidate is
    fitted on the range of its parameter where every sample has converged grid points on
