@@ -9,14 +9,15 @@ Wires the generic engine :mod:`uq.discrepancy` to the physical mechanisms of
    (delta method), plus the measurement noise.
 2. *Candidates* (:mod:`studies.mechanism_fe`): for each mechanism and sample the FE model
    is solved on a grid of the mechanism parameter spanning its physical bounds, sweeping
-   outward from the null value with warm starts (one solver, previous solution as initial guess; a failed solve is
-   retried once from rest and otherwise recorded as NaN); a cubic spline through the
-   converged grid points is the per-sample surrogate that the fits call. Each candidate is
-   fitted on the range of its parameter where every sample has converged grid points on
-   both sides (``bounds`` in :attr:`DiscrepancyResult.mechanisms`); a candidate with fewer
-   than :data:`MIN_GRID_POINTS` converged points in that range for some sample, or whose
-   range excludes the null, is dropped with the reason recorded. The surrogate error is
-   checked against fresh FE solves at the fitted value of the best candidate.
+   outward from the null value with warm starts (one solver, previous solution as initial
+   guess; a failed solve is retried once from rest and otherwise recorded as NaN); a cubic
+   spline through the converged grid points is the per-sample surrogate that the fits call.
+   Each candidate is fitted on the range of its parameter where every sample has converged
+   grid points on both sides (``bounds`` in :attr:`DiscrepancyResult.mechanisms`); a
+   candidate with fewer than :data:`MIN_GRID_POINTS` converged points in that range for some
+   sample, or whose range excludes the null, is dropped with the reason recorded. The
+   surrogate error is checked against fresh FE solves at the fitted value of the best
+   candidate.
 3. :func:`uq.discrepancy.diagnose` does structure tests, fits, LOO, AICc, LR tests, the
    verdict and the gain.
 
