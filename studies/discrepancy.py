@@ -543,7 +543,28 @@ def summary_text(res: DiscrepancyResult) -> str:
         lines.append(f"Spline check ({chk['candidate']} = {chk['value']:.4g}, "
                      f"{len(chk['samples'])} samples): max |FE - spline| = "
                      f"{chk['max_abs_deg']:.3g} deg.")
+    power = _power_text(res.diagnosis)
+    if power:
+        lines.append(power)
     return "\n".join(lines)
+
+
+def _power_text(diag: disc.DiagnosisResult) -> str:
+    """Detectable size of the best-ranked candidate at the evidence's power ('' if none)."""
+    ev = diag.evidence
+    if ev is None or ev.power is None or not diag.candidates:
+        return ""
+    top = diag.candidates[0]
+    for name, lo, hi in ev.detectable:
+        if name == top.name:
+            sides = [f"{top.params[0]} <= {lo:.3g}" if math.isfinite(lo) else "",
+                     f"{top.params[0]} >= {hi:.3g}" if math.isfinite(hi) else ""]
+            sides = [x for x in sides if x]
+            what = " or ".join(sides) if sides else "no effect inside the search range"
+            return (f"Power: with {ev.n_samples} samples, {top.name} is detected with "
+                    f"probability {100 * ev.power:.0f} % only at {what} (known-noise LR test, best "
+                    f"case; detectable_effects.csv).")
+    return ""
 
 
 # ------------------------------------------------------------------------------ power
