@@ -344,7 +344,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser,
                            metavar="{angle,study,diagnose,report,bench}")
+    for add in (_add_angle, _add_study, _add_diagnose, _add_report, _add_bench):
+        add(sub)
+    return p
 
+
+def _add_angle(sub) -> None:
     a = _sub(sub, "angle", "fold angle of one hinge (one FE solve, < 1 s)",
              "examples:\n  foldq angle --h-gel 0.6 --h-pdms 0.4\n"
              "  foldq angle --h-gel 0.779 --h-pdms 0.473 --E-gel 11 --variant overlap --json\n"
@@ -356,6 +361,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="print one JSON object {angle_deg, newton_iterations, seconds}")
     a.set_defaults(func=_cmd_angle)
 
+
+def _add_study(sub) -> None:
     s = _sub(sub, "study", "run a study described by a TOML file (kind uq_fold, "
                            "discrepancy or paper)",
              "CONFIG is a path, or the name of a bundled file in studies/configs/\n"
@@ -379,6 +386,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="accept a dask executor address given in the config file")
     s.set_defaults(func=_cmd_study)
 
+
+def _add_diagnose(sub) -> None:
     d = _sub(sub, "diagnose", "model discrepancy of the fold model against measured angles",
              "MEASURED is a CSV with columns sample, h_gel, h_pdms (mm), angle_deg and\n"
              "optionally angle_sd, hinge_width, theta1_deg, theta2_deg and numeric covariates.\n"
@@ -408,7 +417,10 @@ def build_parser() -> argparse.ArgumentParser:
     _safety_flags(d)
     d.set_defaults(func=_cmd_diagnose)
 
-    r = _sub(sub, "report", "run every study and write report.html (default into ./foldq-results/)",
+
+def _add_report(sub) -> None:
+    r = _sub(sub, "report", "run every study and write report.html (default into "
+                            "./foldq-results/)",
              "examples:\n  foldq report --quiet\n  foldq report --force paper,discrepancy"
              "\n  foldq report --sections uq,bench --no-screenshot")
     r.add_argument("--sections", default=None,
@@ -421,13 +433,14 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--store", help="run store (default ./.foldq-runs/foldq.sqlite), or 'none'")
     r.set_defaults(func=_cmd_report)
 
+
+def _add_bench(sub) -> None:
     b = _sub(sub, "bench", "model speed benchmark (writes ./foldq-results/bench_model.json)",
              "examples:\n  foldq bench\n  foldq bench --repeats 3 --json")
     b.add_argument("--repeats", type=_positive_int, default=7, help="timed runs of each kind")
     b.add_argument("--json", action="store_true", help="print one JSON object")
     b.add_argument("--out", help="JSON file (default ./foldq-results/bench_model.json), or 'none'")
     b.set_defaults(func=_cmd_bench)
-    return p
 
 
 def main(argv: list[str] | None = None) -> int:

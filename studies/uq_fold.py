@@ -415,8 +415,9 @@ def run(config: UQFoldConfig | None = None) -> UQFoldResult:
         import functools
 
         fid = mid + ":batch"
+        # blocks of 32 rows: warm starts inside a block, the bar and the store advance per block
         f = uq.Batch(functools.partial(fold_rows, names=prob.names), names=prob.names,
-                     model_id=fid)
+                     model_id=fid, max_rows=32)
     n_before = _stored(store, mid, fid)
     bar = StudyProgress("uq_fold", cfg.planned_runs(), enabled=cfg.progress)
     common = {"store": store, "executor": cfg.executor, "progress": bar, "model_id": fid}

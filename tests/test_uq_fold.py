@@ -138,3 +138,25 @@ def test_correlation_builds_a_copula_and_the_sobol_study_refuses_it(tmp_path):
     with pytest.raises(config.ConfigError, match=r"correlation: .*independent inputs"):
         config.load(_toml(tmp_path, '[inputs]\nset = "printed"\n[correlation]\n'
                                     'pairs = [["h_gel", "h_pdms", 0.5]]\n'))
+
+
+def test_stage_lines_and_quiet(smoke_run, capsys):
+    from foldq.studies.progress import StudyProgress
+
+    _, res, _ = smoke_run
+    labels = " | ".join(res.stages)
+    assert "Monte Carlo 8 runs" in labels and "PCE 16 runs" in labels
+    assert "Saltelli N=4..4" in labels and "band 2 x 3 runs" in labels
+    # a second run from the store says so, per stage
+    bar = StudyProgress("x", 10, enabled=True)
+    with bar.stage("stage A", 10) as st:
+        bar.update(4)
+        st.update(from_store=6, failed=2)
+    bar.close()
+    err = capsys.readouterr().err
+    assert "x: stage A: 10 runs, 4 computed, 6 from the run store, 2 failed" in err
+    quiet = StudyProgress("y", 5, enabled=False)
+    with quiet.stage("stage B", 5):
+        quiet.update(5)
+    quiet.close()
+    assert capsys.readouterr().err == "" and quiet.lines  # recorded, not printed
