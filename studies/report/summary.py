@@ -30,7 +30,8 @@ def _uq_lines(uq) -> list[str]:
                      f"({qc[0][1:]}-{qc[-1][1:]} %).")
     tops = top_inputs(uq, 2)
     lines.append("Inputs that matter most (total Sobol index, PCE): " + "; ".join(
-        f"{INPUT_LABELS.get(n, n)} {100 * st:.0f} %" for n, st in tops) + ".")
+        f"{INPUT_LABELS.get(n, n).split(' (')[0]} ({n}) {100 * st:.0f} %"
+        for n, st in tops) + ".")
     return lines
 
 
