@@ -58,10 +58,17 @@ def caveats(res, d: dict) -> list[str]:
                        f" deg (bootstrap 95 % CI {ci[0]:.2f} to {ci[1]:.2f} deg).")
     ev = d.get("evidence")
     if isinstance(ev, dict):
-        out += [f"{k.replace('_', ' ')}: {v}" for k, v in ev.items()
-                if isinstance(v, str | int | float | bool)]
-    elif isinstance(ev, str):
-        out.append(ev)
+        out += [str(c) for c in ev.get("caveats") or () if str(c) not in " ".join(out)]
+        if ev.get("truncated") and not any("search bound" in c for c in out):
+            out.append(f"The interval of {', '.join(ev['truncated'])} ends on the search bound: "
+                       "the data allow values beyond the range searched.")
+        det = (ev.get("detectable") or {}).get(cause or "")
+        if ev.get("power") and det:
+            lo, hi = det
+            side = " or ".join(f"{v:.3g}" for v in (lo, hi) if v is not None)
+            if side:
+                out.append(f"Power: with {n} samples, {cause} is detected with probability "
+                           f"{100 * ev['power']:.0f} % only beyond {side}.")
     if n < 10 or rec:
         out.append("With so few samples this is a hypothesis to test with new hinges, not a "
                    "finding; a pattern this strong can arise by chance when several mechanisms "
