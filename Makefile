@@ -20,7 +20,9 @@ $(STAMP): pyproject.toml requirements/lock.txt
 export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 
+# the lint (ruff, incl. the function-size rule) runs first: a layout regression fails the tests
 test: $(STAMP)
+	$(VENV)/bin/ruff check model uq studies tests
 	$(PY) -m pytest -q
 
 test-slow: $(STAMP)

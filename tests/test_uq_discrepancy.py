@@ -22,13 +22,13 @@ import numpy as np
 import pandas as pd
 import pytest
 from foldq.studies.measured import NON_COVARIATES, read_measurements
-from foldq.uq import _stats
 from foldq.uq.discrepancy import (
     Candidate,
     covariate_frame,
     diagnose,
     fit_candidate,
     residual_structure,
+    stattests,
 )
 from scipy import stats
 
@@ -137,12 +137,12 @@ def test_holm_matches_hand_computation():
     p = [0.01, 0.04, 0.03, 0.005, np.nan]
     # sorted 0.005, 0.01, 0.03, 0.04 -> 4*0.005, 3*0.01, 2*0.03, 1*0.04 with running max
     expected = [0.03, 0.06, 0.06, 0.02, np.nan]
-    np.testing.assert_allclose(_stats.holm(p), expected)
+    np.testing.assert_allclose(stattests.holm(p), expected)
 
 
 def test_sign_flip_exact_enumeration():
     z = np.array([1.0, 2.0, 0.5, 3.0])
-    stat, p, exact = _stats.sign_flip_test(z, n_perm=999)
+    stat, p, exact = stattests.sign_flip_test(z, n_perm=999)
     assert exact and stat == pytest.approx(1.625)
     # only the all-plus and all-minus patterns reach |mean| >= 1.625
     assert p == pytest.approx(2 / 16)
@@ -152,17 +152,17 @@ def test_permutation_corr_matches_spearman_distribution():
     rng = np.random.default_rng(3)
     x = rng.normal(size=40)
     z = 0.4 * x + rng.normal(size=40)
-    stat, p = _stats.permutation_corr_test(z, x[:, None], n_perm=20000, rng=1)
+    stat, p = stattests.permutation_corr_test(z, x[:, None], n_perm=20000, rng=1)
     ref = stats.spearmanr(z, x)
     assert stat[0] == pytest.approx(ref.statistic, abs=1e-12)
     assert p[0] == pytest.approx(ref.pvalue, abs=0.01)
 
 
 def test_chibar_weights():
-    np.testing.assert_allclose(_stats.chibar_weights([False]), [0, 1])
-    np.testing.assert_allclose(_stats.chibar_weights([True]), [0.5, 0.5])
-    np.testing.assert_allclose(_stats.chibar_weights([True, False]), [0, 0.5, 0.5])
-    w = _stats.chibar_weights([True, True], corr=0.5)
+    np.testing.assert_allclose(stattests.chibar_weights([False]), [0, 1])
+    np.testing.assert_allclose(stattests.chibar_weights([True]), [0.5, 0.5])
+    np.testing.assert_allclose(stattests.chibar_weights([True, False]), [0, 0.5, 0.5])
+    w = stattests.chibar_weights([True, True], corr=0.5)
     np.testing.assert_allclose(w, [0.25 - 1 / 12, 0.5, 0.25 + 1 / 12])
     # orthant weight w2 = P(Z1 > 0, Z2 > 0) for correlation 0.5, by simulation
     z = np.random.default_rng(0).multivariate_normal([0, 0], [[1, 0.5], [0.5, 1]], 200000)
@@ -174,15 +174,15 @@ def test_gaussian_m2ll_and_aicc_against_scipy():
     s = rng.uniform(0.5, 2, 10)
     r = rng.normal(0, s)
     ref = -2 * stats.norm.logpdf(r, scale=s).sum()
-    got = _stats.gaussian_m2ll(float(np.sum((r / s) ** 2)), 10, float(np.sum(np.log(s**2))),
+    got = stattests.gaussian_m2ll(float(np.sum((r / s) ** 2)), 10, float(np.sum(np.log(s**2))),
                                sigma_known=True)  # fmt: skip
     assert got == pytest.approx(ref)
     sig = math.sqrt(np.mean(r**2))
     ref_est = -2 * stats.norm.logpdf(r, scale=sig).sum()
-    got_est = _stats.gaussian_m2ll(float(r @ r), 10, 0.0, sigma_known=False)
+    got_est = stattests.gaussian_m2ll(float(r @ r), 10, 0.0, sigma_known=False)
     assert got_est == pytest.approx(ref_est)
-    assert _stats.aicc(10.0, 2, 10) == pytest.approx(10 + 4 + 12 / 7)
-    assert _stats.aicc(10.0, 9, 10) == math.inf
+    assert stattests.aicc(10.0, 2, 10) == pytest.approx(10 + 4 + 12 / 7)
+    assert stattests.aicc(10.0, 9, 10) == math.inf
 
 
 # -------------------------------------------------------------------- read_measurements

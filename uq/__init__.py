@@ -17,7 +17,7 @@ Randomness: every stochastic function of the public API takes ``seed`` (an int, 
 ``np.random.default_rng(seed)``; nothing touches the global numpy generator. ``seed`` and not
 ``rng`` because the sequential Saltelli driver needs a reproducible *integer* to continue its
 scrambled sequences, and one name for one thing keeps the API plain (no ``rng=`` alias is
-accepted; the private ``uq._stats`` helpers of the discrepancy code take a Generator ``rng``).
+accepted; the statistical helpers of ``uq.discrepancy.stattests`` take a Generator ``rng``).
 
 Dependent inputs: ``Problem(inputs, copula=GaussianCopula.fit(data))``; Sobol' indices and PCE
 refuse such a problem; fit the PCE on ``problem.independent()`` and pass its ``predict`` to

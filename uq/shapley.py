@@ -261,7 +261,7 @@ def grouped_sobol(
     seed: int | np.random.Generator | None = None,
 ) -> GroupedSobolResult:
     """First-order and total Sobol' indices of groups of inputs (e.g. ``{"printing":
-    ("h_gel", "h_pdms")}``); inputs in no group are groups of their own.
+    ("thickness_a", "thickness_b")}``); inputs in no group are groups of their own.
 
     Raises ValueError when the copula couples inputs of different groups (then grouped
     indices lose their variance-decomposition meaning; use :func:`shapley_effects`).

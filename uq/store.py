@@ -13,10 +13,9 @@ Two backends share one interface (:class:`RunStore`): :class:`SQLiteStore` (a fi
 several processes at once: WAL journal, busy timeout, one short transaction per record) and
 :class:`MemoryStore` (a dict, for tests and throw-away studies).
 
-Outputs are stored as JSON (a float or a list of floats; ``repr`` round-trip, so a stored
-output is bitwise identical to the computed one). Failed evaluations are stored too, with
-the exception type and message, so a deterministic failure is not recomputed on every rerun
-(``evaluate(..., retry_failed=True)`` recomputes them).
+Outputs are stored as JSON (``repr`` round-trip: bitwise identical to the computed one).
+Failed evaluations are stored with the exception type and message, so a deterministic
+failure is not recomputed on every rerun (``evaluate(..., retry_failed=True)`` does).
 """
 
 from __future__ import annotations

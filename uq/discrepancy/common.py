@@ -6,7 +6,8 @@ import math
 from typing import Any
 
 import numpy as np
-from foldq.uq import _stats
+
+from . import stattests
 
 __all__ = ["fnum", "flist", "as_vector", "m2ll_aicc"]
 
@@ -55,6 +56,6 @@ def m2ll_aicc(
 ) -> tuple[float, float, int]:
     """``(-2 log L, AICc, n_par)`` of a fit with weighted RSS ``chi2`` and ``k`` parameters."""
     lvs = float(np.sum(np.log(s**2)))
-    m2ll = _stats.gaussian_m2ll(chi2, n, lvs, sigma_known=sigma_known)
+    m2ll = stattests.gaussian_m2ll(chi2, n, lvs, sigma_known=sigma_known)
     n_par = k + (0 if sigma_known else 1)
-    return m2ll, _stats.aicc(m2ll, n_par, n), n_par
+    return m2ll, stattests.aicc(m2ll, n_par, n), n_par

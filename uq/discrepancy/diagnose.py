@@ -15,8 +15,8 @@ from typing import Any, Literal
 
 import numpy as np
 import pandas as pd
-from foldq.uq import _stats
 
+from . import stattests
 from .candidate import Candidate, MemoModel
 from .common import as_vector
 from .fit import CandidateFit, LooMethod, fit_with_model
@@ -182,7 +182,7 @@ def _rank(fits: list[CandidateFit], baseline_aicc: float) -> _Ranking:
     """AICc order, Holm-adjusted LR p-values, AICc differences and Akaike weights."""
     order = sorted(range(len(fits)), key=lambda i: (fits[i].aicc, fits[i].name))
     fits = [fits[i] for i in order]
-    p_adj = np.asarray(_stats.holm([f.lr_p for f in fits]), dtype=float)
+    p_adj = np.asarray(stattests.holm([f.lr_p for f in fits]), dtype=float)
     a = np.array([f.aicc for f in fits])
     all_aicc = np.concatenate([[baseline_aicc], a])
     rel = np.exp(-0.5 * (all_aicc - all_aicc.min()))

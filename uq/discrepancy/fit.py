@@ -22,7 +22,7 @@ For a candidate with parameters ``theta`` (``k`` of them) and per-sample scales
 alternative is one-sided and the LR statistic is asymptotically chi-bar-square
 (Self & Liang 1987): ``0.5 chi2_0 + 0.5 chi2_1`` for one parameter,
 ``0.5 chi2_1 + 0.5 chi2_2`` for one of two, orthant weights from the estimated
-correlation for two of two (see :func:`uq._stats.chibar_weights`). With estimated
+correlation for two of two (see :func:`uq.stattests.chibar_weights`). With estimated
 sigma each ``chi2_j`` component becomes ``j F(j, n - k)``.
 
 *Intervals.* Profile-likelihood intervals for every parameter (the other parameter,
@@ -61,9 +61,9 @@ from collections.abc import Callable
 from typing import Any, Literal
 
 import numpy as np
-from foldq.uq import _stats
 from scipy import optimize, stats
 
+from . import stattests
 from .candidate import Candidate, MemoModel
 from .common import as_vector, m2ll_aicc
 from .result import CandidateFit
@@ -414,19 +414,19 @@ class _Fitter:
             a = self.ainv
             denom = math.sqrt(a[0, 0] * a[1, 1]) if a[0, 0] > 0 and a[1, 1] > 0 else 0.0
             corr = sign[0] * sign[1] * a[0, 1] / denom if denom > 0 else 0.0
-        w = _stats.chibar_weights(on_bound, corr)
+        w = stattests.chibar_weights(on_bound, corr)
         d_chi2 = self.chi2_null - self.chi2
         if d_chi2 <= 1e-9 * (1.0 + self.chi2_null):
             d_chi2 = 0.0  # round-off: the estimate is at the null
         mixture = any(on_bound)
         if self.sigma_known:
             stat = d_chi2
-            p = _stats.lr_pvalue(stat, w)
+            p = stattests.lr_pvalue(stat, w)
             name = "chi-bar-square" if mixture else f"chi2({self.k})"
         else:
             s2 = self.chi2 / self.dof
             stat = d_chi2 / s2 if s2 > 0 else (np.inf if d_chi2 > 0 else 0.0)
-            p = _stats.lr_pvalue(stat, w, denom_df=self.dof)
+            p = stattests.lr_pvalue(stat, w, denom_df=self.dof)
             name = f"F-bar(., {self.dof})" if mixture else f"F({self.k}, {self.dof})"
         if mixture:
             name += " weights " + "/".join(f"{v:.3g}" for v in w)

@@ -15,9 +15,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
-from foldq.uq import _stats
 from scipy import stats
 
+from . import stattests
 from .common import flist, fnum, m2ll_aicc
 
 if TYPE_CHECKING:
@@ -249,7 +249,7 @@ def gain(
         return np.stack([rb, re, re - rb, mb, me, me - mb, cb, ce, ce - cb], axis=-1)
 
     point = metrics(np.arange(n))
-    lo, hi = _stats.paired_bootstrap(metrics, n, n_boot=n_boot, level=level, rng=rng)
+    lo, hi = stattests.paired_bootstrap(metrics, n, n_boot=n_boot, level=level, rng=rng)
     out = []
     for m, name in enumerate(GAIN_METRICS):
         j = 3 * m
@@ -330,5 +330,5 @@ def rmse_intervals(
     def rmse_boot(idx: np.ndarray) -> np.ndarray:
         return np.sqrt(se_mat[:, idx].mean(axis=-1)).T
 
-    lo, hi = _stats.paired_bootstrap(rmse_boot, y.size, n_boot=n_boot, level=level, rng=rng)
+    lo, hi = stattests.paired_bootstrap(rmse_boot, y.size, n_boot=n_boot, level=level, rng=rng)
     return [(float(lo[i]), float(hi[i])) for i in range(len(preds))]

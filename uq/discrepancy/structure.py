@@ -13,8 +13,8 @@ from typing import Any, Literal
 
 import numpy as np
 import pandas as pd
-from foldq.uq import _stats
 
+from . import stattests
 from .common import as_vector, fnum
 
 __all__ = [
@@ -252,9 +252,9 @@ def residual_structure(
     z = r / s
     names, x = covariate_matrix(covariates, n)
     gen = np.random.default_rng(rng)
-    bias_stat, bias_p, exact = _stats.sign_flip_test(z, n_perm=n_perm, rng=gen)
+    bias_stat, bias_p, exact = stattests.sign_flip_test(z, n_perm=n_perm, rng=gen)
     if x.shape[1]:
-        rho, p_trend = _stats.permutation_corr_test(z, x, method=method, n_perm=n_perm, rng=gen)
+        rho, p_trend = stattests.permutation_corr_test(z, x, method=method, n_perm=n_perm, rng=gen)
         xc = x - x.mean(axis=0)
         var = (xc * xc).sum(axis=0)
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -262,7 +262,7 @@ def residual_structure(
     else:
         rho = p_trend = slope = np.empty(0)
     p_all = np.concatenate([[bias_p], p_trend])
-    p_adj = _stats.holm(p_all)
+    p_adj = stattests.holm(p_all)
     tests = [
         StructureTest(
             BIAS_TEST, "bias", bias_stat, float(r.mean()), bias_p, p_adj[0], bool(p_adj[0] < alpha)

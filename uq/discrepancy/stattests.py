@@ -1,4 +1,4 @@
-"""Small statistical helpers for :mod:`uq.discrepancy`.
+"""Small statistical helpers for :mod:`foldq.uq.discrepancy`.
 
 Everything here is generic (arrays in, arrays out) and knows nothing of hinges:
 multiple-testing correction, permutation and sign-flip tests, chi-bar-square
