@@ -38,8 +38,9 @@ import numpy as np
 import pandas as pd
 from foldq import model, uq
 
-from . import data
+from . import data, dependence
 from .config_fields import check_bounds
+from .dependence import DependenceResult
 from .paths import default_store
 from .progress import StudyProgress
 from .provenance import model_store_id, provenance
@@ -301,6 +302,9 @@ class UQFoldResult:
     timing_kind: str | None = None
     stages: tuple[str, ...] = ()
     provenance: dict = field(default_factory=dict, repr=False)
+    #: Shapley effects with and without the printed-thickness correlation, grouped indices
+    #: of the ``printing`` group (:mod:`studies.dependence`, on the PCE surrogate)
+    dependence: DependenceResult | None = None
 
     def indices_frame(self) -> pd.DataFrame:
         s, p = self.saltelli, self.pce
@@ -362,6 +366,11 @@ class UQFoldResult:
             },
             "wall_s": self.wall_s,
             "store": self.store_stats,
+            "dependence": None if self.dependence is None else {
+                "thickness_correlation": self.dependence.correlation,
+                "shapley": self.dependence.to_frame().to_dict(orient="index"),
+                "grouped": self.dependence.grouped_frame().to_dict(orient="index"),
+            },
         }
 
     def timing(self) -> dict:
@@ -430,6 +439,9 @@ def run(config: UQFoldConfig | None = None) -> UQFoldResult:
         with bar.stage(f"PCE {cfg.pce_runs} runs", cfg.pce_runs) as st:
             pc = fit_pce_by_loo(prob, cfg, common, f)
             st.update(failed=int(pc.n_failed))
+        # the thickness correlation of the prints, on the surrogate (no FE solves)
+        dep = dependence.run(pc, dependence.DependenceConfig(seed=cfg.seed + 4)) \
+            if set(dependence.THICKNESSES) <= set(prob.names) else None
         n_sal = max(cfg.saltelli_max_n, cfg.saltelli_n) * (prob.dimension + 2)
         label = f"Saltelli N={cfg.saltelli_n}..{max(cfg.saltelli_max_n, cfg.saltelli_n)}"
         with bar.stage(label, n_sal) as st:
@@ -458,7 +470,7 @@ def run(config: UQFoldConfig | None = None) -> UQFoldResult:
             bar.note("every evaluation came from the run store (warm run)")
     prov = provenance({**_config_dict(cfg), "model_id": mid}, seed=cfg.seed)
     return UQFoldResult(cfg, mc, mc_eval, sal, pc, bd, wall, stats, kind, tuple(bar.lines),
-                        prov)
+                        prov, dependence=dep)
 
 
 def _stored(store, mid: str, fid: str) -> int:
@@ -498,6 +510,9 @@ def write(res: UQFoldResult, out: Path, figures: bool = True) -> Path:
     mc_rows["error"] = list(res.mc_eval.error_messages)
     io.write_csv(mc_rows, out / "mc_samples.csv", root=out, index=False)
     io.write_csv(res.mc.to_frame(), out / "mc.csv", root=out, index=False)
+    if res.dependence is not None:
+        io.write_csv(dependence.write_frame(res.dependence), out / "dependence.csv", root=out,
+                     index=False)
     io.write_json(out / "summary.json", summ, root=out)
     if figures:
         plot_sobol(res, out / "sobol.png")

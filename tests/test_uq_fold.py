@@ -32,8 +32,15 @@ def test_summary_has_the_issue_keys(smoke_run):
                 "saltelli_ST_ci"} <= set(v)
     assert summ["pce_runs"] == cfg.pce_runs
     assert summ["saltelli_runs"] == cfg.saltelli_n * (6 + 2)
-    for name in ("sobol.csv", "band.csv", "mc.csv", "inputs.csv", "sobol.png", "band.png"):
+    for name in ("sobol.csv", "band.csv", "mc.csv", "inputs.csv", "sobol.png", "band.png",
+                 "dependence.csv"):
         assert (out / name).exists()
+    # the thickness correlation of the prints, and Shapley effects that sum to one either way
+    dep = summ["dependence"]
+    assert dep["thickness_correlation"] > 0.9
+    for law in ("shapley_independent", "shapley_correlated"):
+        total = sum(v[law] for v in dep["shapley"].values())
+        assert total == pytest.approx(1.0, abs=1e-9)
 
 
 def test_inputs_frame_moments_match_the_distributions(smoke_run):

@@ -9,7 +9,7 @@ from .labels import INPUT_LABELS
 __all__ = ["render_uq", "NAV", "mc_rows", "top_inputs"]
 
 NAV = (("uq-inputs", "Inputs"), ("mc", "Monte Carlo"), ("band", "Band"), ("sobol", "Sobol"),
-       ("pce", "PCE"))
+       ("dependence", "Correlated thicknesses"), ("pce", "PCE"))
 
 
 def _inputs(res) -> str:
@@ -92,6 +92,28 @@ def _sobol(res) -> str:
         "explains including its interactions (\u00b1: 95 % CI half-width). " + runs) + fig)
 
 
+def _dependence(res) -> str:
+    d = res.dependence
+    if d is None:
+        return ""
+    f = d.to_frame()
+    rows = [{"input": n, "meaning": INPUT_LABELS.get(n, n),
+             "Shapley, independent": f"{r.shapley_independent:.3f} \u00b1 "
+                                     f"{1.96 * r.shapley_independent_se:.3f}",
+             "Shapley, correlated thicknesses": f"{r.shapley_correlated:.3f} \u00b1 "
+                                                f"{1.96 * r.shapley_correlated_se:.3f}"}
+            for n, r in zip(f.index, f.itertuples(), strict=True)]
+    g = d.grouped_frame().loc["printing"]
+    return section("dependence", "Sensitivity with the printed thicknesses correlated",
+                   table(rows) + caption(
+        f"The five prints' gel and PDMS thicknesses are correlated (r = {d.correlation:.2f} "
+        "from five samples: a rough estimate). Sobol indices above assume independent inputs; "
+        "Shapley effects share the variance fairly under dependence (they sum to 1). Computed "
+        "on the PCE surrogate by Monte Carlo (\u00b1: 95 % interval). Both thicknesses "
+        f"together as one printing group explain S1 = {g['S1']:.3f} \u00b1 "
+        f"{1.96 * g['S1_se']:.3f} of the variance under the correlation."))
+
+
 def _pce(res) -> str:
     s = res.summary()
     rows = [{"quantity": "polynomial order (chosen by leave-one-out error)",
@@ -109,4 +131,4 @@ def _pce(res) -> str:
 
 def render_uq(res) -> str:
     """Every UQ section of the page."""
-    return _inputs(res) + _mc(res) + _band(res) + _sobol(res) + _pce(res)
+    return _inputs(res) + _mc(res) + _band(res) + _sobol(res) + _dependence(res) + _pce(res)
