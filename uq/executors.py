@@ -294,6 +294,19 @@ def _kill_workers(pool: cf.ProcessPoolExecutor) -> None:
                 p.kill()
 
 
+def _join_manager(pool: cf.ProcessPoolExecutor, timeout: float = 5.0) -> None:
+    """Wait for the pool's manager thread to close its wake-up pipe after a kill.
+
+    On Python 3.11 the interpreter's exit hook wakes every manager thread unlocked; if the
+    thread closes the pipe in between, the hook dies on a closed file descriptor and prints a
+    traceback. Joining the thread here closes the pipe first, so the hook skips it.
+    """
+    thread = getattr(pool, "_executor_manager_thread", None)
+    if thread is not None:
+        with contextlib.suppress(RuntimeError):
+            thread.join(timeout)
+
+
 def shutdown_pool(pool: cf.ProcessPoolExecutor, interrupted: bool = False) -> None:
     """Shut ``pool`` down: wait for it normally, kill its workers when ``interrupted``."""
     if interrupted:
@@ -301,6 +314,7 @@ def shutdown_pool(pool: cf.ProcessPoolExecutor, interrupted: bool = False) -> No
         # them here races with it marking them broken: InvalidStateError on Python 3.11)
         _kill_workers(pool)
         pool.shutdown(wait=False, cancel_futures=False)
+        _join_manager(pool)
     else:
         pool.shutdown(wait=True, cancel_futures=True)
     _POOLS.discard(pool)
@@ -313,5 +327,6 @@ def terminate_pools() -> int:
         _kill_workers(pool)
         with contextlib.suppress(Exception):
             pool.shutdown(wait=False, cancel_futures=False)
+        _join_manager(pool)
         _POOLS.discard(pool)
     return len(pools)
