@@ -220,9 +220,10 @@ class UQFoldConfig:
         Solve the Monte Carlo, PCE and Saltelli designs as batches with warm starts
         (:func:`fold_rows`, about 1.5-3x faster; store id ``<model id>:batch``). The default
         False solves every point from rest (:func:`fold`): bit-identical numbers whatever
-        the store holds. With batches a run that resumes a partly filled store can differ
-        from an uninterrupted one by about 1e-7 deg (the warm starts depend on which rows are
-        solved together); the report uses batches for speed.
+        the store holds. With batches the result depends on which rows are solved together:
+        usually by ~1e-7 deg, but a warm start can reach another equilibrium (measured: 6 of
+        512 Monte Carlo points moved by 0.01-3 deg between blocks of 256 and of 32 rows), so
+        the report and the bundled configs solve from rest.
     """
 
     inputs: tuple[InputSpec, ...] = field(default_factory=lambda: preset_inputs("printed"))

@@ -57,8 +57,9 @@ def uq_config(cfg: ReportConfig):
     from ..uq_fold import UQFoldConfig
 
     base = UQFoldConfig.smoke() if cfg.smoke else UQFoldConfig()
-    # batches with warm starts: 1.5-3x faster; numbers within ~1e-7 deg of from-rest solves
-    return replace(base, store=cfg.store, progress=not cfg.quiet and not cfg.smoke, batch=True)
+    # from-rest solves: warm-started batches reached other equilibria for a few points
+    # (6 of 512 Monte Carlo points moved by 0.01-3 deg), so the report does not use them
+    return replace(base, store=cfg.store, progress=not cfg.quiet and not cfg.smoke)
 
 
 def discrepancy_config(cfg: ReportConfig):
