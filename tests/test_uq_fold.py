@@ -41,6 +41,12 @@ def test_summary_has_the_issue_keys(smoke_run):
     for law in ("shapley_independent", "shapley_correlated"):
         total = sum(v[law] for v in dep["shapley"].values())
         assert total == pytest.approx(1.0, abs=1e-9)
+    # independent inputs: S1 <= Shapley <= ST of the same surrogate (Owen 2014), within the
+    # Monte Carlo error; a Shapley stage run on another model or law breaks this
+    for name, s1, st in zip(res.pce.names, res.pce.S1, res.pce.ST, strict=True):
+        sh = dep["shapley"][name]
+        tol = 4 * sh["shapley_independent_se"] + 0.01
+        assert s1 - tol <= sh["shapley_independent"] <= st + tol, (name, s1, sh, st)
 
 
 def test_inputs_frame_moments_match_the_distributions(smoke_run):

@@ -48,7 +48,8 @@ _U_LOW = np.finfo(float).tiny
 _U_HIGH = np.nextafter(1.0, 0.0)
 
 
-def _clip_unit(u: np.ndarray) -> np.ndarray:
+def clip_unit(u: np.ndarray) -> np.ndarray:
+    """``u`` clipped into the open interval (0, 1), so that a ppf never returns +-inf."""
     return np.clip(np.asarray(u, dtype=float), _U_LOW, _U_HIGH)
 
 
@@ -85,7 +86,7 @@ class Distribution:
 
     def ppf(self, u: np.ndarray) -> np.ndarray:
         """Quantile function: unit samples ``u`` (any shape) to physical values."""
-        return self._scipy().ppf(_clip_unit(u))
+        return self._scipy().ppf(clip_unit(u))
 
     def cdf(self, x: np.ndarray) -> np.ndarray:
         """Cumulative distribution function of physical values ``x``."""
@@ -98,7 +99,7 @@ class Distribution:
 
     def germ_ppf(self, u: np.ndarray) -> np.ndarray:
         """Unit samples to germ values (standard normal or uniform on [-1, 1])."""
-        u = _clip_unit(u)
+        u = clip_unit(u)
         if self.germ == "normal":
             return stats.norm.ppf(u)
         return 2.0 * u - 1.0
@@ -225,7 +226,7 @@ class Uniform(Distribution):
         return stats.uniform(self.low, self.high - self.low)
 
     def ppf(self, u: np.ndarray) -> np.ndarray:
-        return self.low + (self.high - self.low) * _clip_unit(u)
+        return self.low + (self.high - self.low) * clip_unit(u)
 
     def from_germ(self, z: np.ndarray) -> np.ndarray:
         z = np.asarray(z, dtype=float)
@@ -321,7 +322,7 @@ class KDE(Distribution):
 
     def ppf(self, u: np.ndarray) -> np.ndarray:
         x, c = self._grid()
-        return np.interp(_clip_unit(u), c, x)
+        return np.interp(clip_unit(u), c, x)
 
     def moments(self) -> tuple[float, float]:
         return float(np.mean(self.values)), math.sqrt(np.var(self.values) + self.bandwidth**2)

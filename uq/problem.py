@@ -50,6 +50,7 @@ from .distributions import (
     TruncNormal,
     Uniform,
     as_distribution,
+    clip_unit,
     fitted,
     lognormal,
     normal,
@@ -78,8 +79,6 @@ __all__ = [
     "DISTRIBUTIONS",
 ]
 
-_U_LOW = np.finfo(float).tiny
-_U_HIGH = np.nextafter(1.0, 0.0)
 
 
 @dataclass(frozen=True, init=False)
@@ -209,7 +208,7 @@ class Problem:
             return u
         pos = [self.names.index(n) for n in self.copula.names]
         chol = np.linalg.cholesky(self.copula.corr)
-        z = stats.norm.ppf(np.clip(u[:, pos], _U_LOW, _U_HIGH))
+        z = stats.norm.ppf(clip_unit(u[:, pos]))
         z = np.linalg.solve(chol, z.T).T if inverse else z @ chol.T
         out = u.copy()
         out[:, pos] = stats.norm.cdf(z)

@@ -40,6 +40,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from .distributions import clip_unit
 from .problem import Problem
 
 logger = logging.getLogger(__name__)
@@ -47,7 +48,6 @@ logger = logging.getLogger(__name__)
 __all__ = ["ShapleyResult", "GroupedSobolResult", "shapley_effects", "grouped_sobol"]
 
 _MAX_D = 12
-_U_LOW, _U_HIGH = np.finfo(float).tiny, np.nextafter(1.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -152,7 +152,7 @@ class _Sampler:
         self.n_evals = 0
 
     def model(self, z: np.ndarray) -> np.ndarray:
-        u = np.clip(stats.norm.cdf(z), _U_LOW, _U_HIGH)
+        u = clip_unit(stats.norm.cdf(z))
         y = np.asarray(self.f(self.problem.marginal_ppf(u)), dtype=float).reshape(-1)
         if y.size != z.shape[0]:
             raise ValueError(f"f must return one value per row: got {y.size} for {z.shape[0]}")
