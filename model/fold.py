@@ -289,7 +289,8 @@ class FoldModel:
 
     #: Parameters of the reference solve taken from the spec (they fix the mesh topology).
     _REFERENCE_KEEP = ("variant", "gel_model", "energy", "bc", "generalized_plane_strain", "refine",
-                       "panel_thickness", "strip_length", "overlap", "bridge_margin", "bond")
+                       "panel_thickness", "strip_length", "overlap", "bridge_margin", "bond",
+                       "panel")
 
     def _reference_start(self, key, solver, spec: FoldSpec):
         if key not in self._start:

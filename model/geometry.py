@@ -43,12 +43,54 @@ import numpy as np
 
 from .params import default, row
 
-__all__ = ["BONDS", "HingeGeometry", "VARIANTS"]
+__all__ = ["BONDS", "HingeGeometry", "PANEL_RULES", "VARIANTS", "hinge_geometry", "wall_height"]
 
 #: Cross-section variants (the ``variant`` row of ``model.params.TABLE``).
 VARIANTS = row("variant").choices
 #: Gel-PDMS bond options (the ``bond`` row of ``model.params.TABLE``).
 BONDS = row("bond").choices
+#: How the panel height follows the printed thicknesses (the ``panel`` row).
+PANEL_RULES = row("panel").choices
+#: Design PDMS thickness under the gel (mm; the paper's target h2), the scale of ``"scaled"``.
+H_PDMS_DESIGN = default("h_pdms")
+
+
+def wall_height(rule: str, panel_thickness: float, h_pdms: float, h_gel: float) -> float:
+    """Height (mm) of the PDMS panel next to the hinge, i.e. of the groove walls.
+
+    Parameters
+    ----------
+    rule : {"fixed", "scaled", "flush"}
+        ``"fixed"``: the nominal ``panel_thickness`` whatever was printed (the groove depth is
+        ``panel_thickness - h_pdms``). ``"scaled"``: the panels printed with the same relative
+        thickness error as the PDMS under the gel, ``panel_thickness * h_pdms / 0.4`` (0.4 mm
+        the design ``h_pdms``): one extrusion setting prints every PDMS layer, so a sample whose
+        floor came out 23 % thick (sample 1: 0.492 mm) has 23 % thicker panels, and its gel
+        stands ``h_gel - h_pdms`` proud of them rather than ``h_gel + h_pdms - 0.8``.
+        ``"flush"``: the walls reach the gel top, so no gel stands proud (the gel's end faces
+        are bonded over their full height).
+    panel_thickness, h_pdms, h_gel : float
+        Nominal panel thickness, PDMS under the gel and gel thickness (mm).
+    """
+    if rule == "fixed":
+        return panel_thickness
+    if rule == "scaled":
+        return panel_thickness * (h_pdms / H_PDMS_DESIGN)
+    if rule == "flush":
+        return max(panel_thickness, h_pdms + h_gel)
+    raise ValueError(f"panel must be one of {PANEL_RULES}, got {rule!r}")
+
+
+def hinge_geometry(panel: str = "fixed", **fields) -> HingeGeometry:
+    """:class:`HingeGeometry` with the panel height set by the ``panel`` rule (:func:`wall_height`).
+
+    ``fields`` are :class:`HingeGeometry` fields (defaults from the parameter table); the
+    returned geometry's ``panel_thickness`` is the wall height the rule gives.
+    """
+    if panel != "fixed":
+        pt, h2, h1 = (fields.get(k, default(k)) for k in ("panel_thickness", "h_pdms", "h_gel"))
+        fields = {**fields, "panel_thickness": wall_height(panel, pt, h2, h1)}
+    return HingeGeometry(**fields)
 
 
 @dataclass(frozen=True)

@@ -235,6 +235,11 @@ TABLE: tuple[Param, ...] = (
           doc="gel overhang over each panel (variant 'overlap' only)"),
     Param("bridge_margin", default=0.5, low=MIN_LAYER, high=100.0, spec="geometry", **_MM,
           doc="bare thinned PDMS beyond each gel end (variant 'bridge' only)"),
+    Param("panel", "", "fixed", "how the PDMS panel next to the hinge (the groove walls) follows "
+          "the printed thicknesses: 'fixed' panel_thickness; 'scaled' with h_pdms, "
+          "panel_thickness * h_pdms / 0.4 (the whole PDMS print over- or under-extruded alike); "
+          "'flush' raised to the gel top (see model.geometry.wall_height)", kind="choice",
+          choices=("fixed", "scaled", "flush"), spec="geometry"),
     Param("variant", "", "groove", "hinge cross-section (see model.geometry)", kind="choice",
           choices=("groove", "overlap", "bridge", "bilayer"), spec="geometry"),
     Param("bond", "", "full", "gel bonded to every PDMS face ('full') or to the groove floor "

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import pandas as pd
 
 from . import params as _params
-from .geometry import HingeGeometry
+from .geometry import HingeGeometry, hinge_geometry, wall_height
 from .materials import Materials
 from .mesh import MeshSpec
 from .solver import SolverOptions
@@ -33,7 +33,7 @@ def _options(**kw) -> SolverOptions:
 
 #: Builder of every spec object named in ``Param.spec``: called with the rows' values as keywords.
 BUILDERS: dict[str, Callable[..., object]] = {
-    "geometry": HingeGeometry,
+    "geometry": hinge_geometry,
     "materials": Materials,
     "options": _options,
     "mesh": _mesh_spec,
@@ -43,11 +43,13 @@ BUILDERS: dict[str, Callable[..., object]] = {
 def _cross_checks(v: dict) -> None:
     """Rules between fields that the mesh needs (message names the field and the bound)."""
     if v["variant"] != "bilayer":
-        depth = v["panel_thickness"] - v["h_pdms"]
-        if depth < _params.MIN_LAYER:
+        wall = wall_height(v["panel"], v["panel_thickness"], v["h_pdms"], v["h_gel"])
+        if wall - v["h_pdms"] < _params.MIN_LAYER:
+            what = ("panel_thickness" if v["panel"] == "fixed"
+                    else f"the panel height (panel={v['panel']!r}: walls {wall:g} mm)")
             raise ValueError(
-                f"h_pdms must be <= panel_thickness - {_params.MIN_LAYER:g} = "
-                f"{v['panel_thickness'] - _params.MIN_LAYER:g} mm (the groove needs a depth "
+                f"h_pdms must be <= {what} - {_params.MIN_LAYER:g} = "
+                f"{wall - _params.MIN_LAYER:g} mm (the groove needs a depth "
                 f"the mesh resolves), got {v['h_pdms']!r}"
             )
 

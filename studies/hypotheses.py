@@ -57,6 +57,9 @@ MARGIN = 0.10
 MODEL_DEFAULT = "groove"
 #: Where ``python -m foldq.studies.hypotheses`` writes (the repository's results/paper).
 RESULTS_DIR = Path(__file__).resolve().parent.parent / "results" / "paper"
+#: Mesh bar (deg): the target and sample 2 on the twice-refined mesh must converge and move by
+#: at most this (README rule, step 2b; the default groove moves by 0.2-0.4 deg).
+MESH_BAR = 0.5
 #: Speed bar (s per solve from rest) and the allowance relative to the groove in the same run.
 SPEED_BAR, SPEED_FACTOR = 0.3, 1.5
 
@@ -99,17 +102,26 @@ class Variant:
 VARIANTS = (
     Variant("beam", "Timoshenko bilayer (plane strain, nominal E, h), length set by theta_t",
             beam=True, lower=(0.1,), upper=(50.0,)),
-    Variant("groove", "groove, gel bonded to floor and walls (current default)",
-            (("variant", "groove"), ("bond", "full"), ("gel_model", "thermal"))),
+    Variant("groove", "groove, gel bonded to floor and walls, 0.8 mm panels (round-1 default)",
+            (("variant", "groove"), ("bond", "full"), ("gel_model", "thermal"),
+             ("panel", "fixed"))),
     Variant("groove_sliding", "groove, gel bonded to the floor, walls frictionless contact",
-            (("variant", "groove"), ("bond", "floor"), ("gel_model", "thermal"))),
+            (("variant", "groove"), ("bond", "floor"), ("gel_model", "thermal"),
+             ("panel", "fixed"))),
     Variant("bridge", "thinned PDMS 0.5 mm longer than the gel each side, free gel ends",
-            (("variant", "bridge"), ("bridge_margin", 0.5), ("gel_model", "thermal"))),
+            (("variant", "bridge"), ("bridge_margin", 0.5), ("gel_model", "thermal"),
+             ("panel", "fixed"))),
     Variant("field_gel", "groove (bonded), Flory-Rehner field-theory gel (gel_model='field')",
-            (("variant", "groove"), ("gel_model", "field")), start=(1.5,)),
+            (("variant", "groove"), ("gel_model", "field"), ("panel", "fixed")), start=(1.5,)),
     Variant("overlap_cap", "over-printed bonded gel cap; hinge width + overhang on theta_t, s2",
-            (("variant", "overlap"), ("gel_model", "thermal")), ("hinge_width", "overlap"),
-            (1.8, 0.25), (0.5, 0.02), (9.9, 2.0)),
+            (("variant", "overlap"), ("gel_model", "thermal"), ("panel", "fixed")),
+            ("hinge_width", "overlap"), (1.8, 0.25), (0.5, 0.02), (9.9, 2.0)),
+    Variant("groove_scaled", "groove, panels printed to scale with h_pdms (panel='scaled')",
+            (("variant", "groove"), ("bond", "full"), ("gel_model", "thermal"),
+             ("panel", "scaled"))),
+    Variant("groove_flush", "groove, walls raised to the gel top, no gel proud (panel='flush')",
+            (("variant", "groove"), ("bond", "full"), ("gel_model", "thermal"),
+             ("panel", "flush"))),
 )
 
 
@@ -207,6 +219,8 @@ def evaluate(v: Variant) -> dict:
         if k == 2:
             row["s2_min"], row["s2_avg"], row["s2_max"] = th
     row.update(_scores(row))
+    if not v.beam:
+        row.update(_mesh_check(model, base))
     row["n_failed"] = len(failures)
     row["failures"] = "; ".join(failures)
     row["converged_all"] = not failures
@@ -215,6 +229,19 @@ def evaluate(v: Variant) -> dict:
     log.info("%s: %s theta_t %.2f s2 %.2f mean|err| %.3f V %.2f", v.name, values,
              row["theta_t"], row["s2_avg"], row["mean_abs_error"], row["score"])
     return row
+
+
+def _mesh_check(model, base: dict) -> dict:
+    """The target and sample 2 (avg E) once more on the twice-refined mesh: largest change (deg)
+    and how many of the two failed there (a crease or other mesh-dependent solution)."""
+    gaps, failed = [], 0
+    for hg, hp in (TARGET, SAMPLES[1]):
+        kw = {**base, "h_gel": hg, "h_pdms": hp, "E_gel": E_COLD[1]}
+        try:
+            gaps.append(abs(float(model.angle(**kw, refine=2)) - float(model.angle(**kw))))
+        except (FoldSolveError, ValueError):
+            failed += 1
+    return {"refine2_gap": max(gaps) if gaps else float("nan"), "refine2_failed": failed}
 
 
 def _scores(row: dict) -> dict:
@@ -263,6 +290,8 @@ def choose_default(frame: pd.DataFrame, current: str, beam: tuple[str, ...] = ("
     fe = f.drop(index=[b for b in beam if b in f.index])
     ok = fe["converged_all"].astype(bool) & (
         (fe["seconds_per_solve"] <= SPEED_BAR) | (fe["seconds_per_solve"] <= t_ref))
+    if "refine2_gap" in fe:  # step 2b (added in round 2, session 3; see the README)
+        ok &= (fe["refine2_failed"] == 0) & (fe["refine2_gap"] <= MESH_BAR)
     cands = eligible = fe[ok]
     if cands.empty:
         return {"chosen": current, "reason": "no eligible variant", "eligible": []}

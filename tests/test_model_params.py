@@ -25,7 +25,7 @@ def test_defaults_come_from_the_table():
     assert list(d) == [p.name for p in params.TABLE]
     assert d == {p.name: p.default for p in params.TABLE}
     assert fold.PARAMETERS == {p.name: p.unit for p in params.TABLE if p.kind == "float"}
-    assert set(fold.OPTIONS) == {"variant", "bond", "gel_model", "energy", "bc",
+    assert set(fold.OPTIONS) == {"panel", "variant", "bond", "gel_model", "energy", "bc",
                                  "generalized_plane_strain",
                                  "refine"}
 

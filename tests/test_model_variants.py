@@ -172,3 +172,63 @@ def test_write_then_load_round_trips(tmp_path):
     assert back.choice["chosen"] == "other"
     pd.testing.assert_frame_equal(back.to_frame(), res.to_frame(), check_dtype=False)
     assert bool(back.to_frame().set_index("variant").loc["other", "goal_ratios"])
+
+
+# -- panel rules: how the groove walls follow the printed thicknesses ---------------------------
+
+def test_panel_rules_are_the_fixed_groove_with_their_wall_height():
+    """'scaled' and 'flush' are the fixed-panel groove with the wall height of their rule,
+    exactly: the rule only sets the geometry."""
+    fm = FoldModel(warm=None)
+    h_gel, h_pdms = SAMPLES[1]
+    assert fm.angle(h_gel=h_gel, h_pdms=h_pdms, panel="scaled") == \
+        fm.angle(h_gel=h_gel, h_pdms=h_pdms, panel_thickness=0.8 * h_pdms / 0.4)
+    assert fm.angle(h_gel=h_gel, h_pdms=h_pdms, panel="flush") == \
+        fm.angle(h_gel=h_gel, h_pdms=h_pdms, panel_thickness=h_gel + h_pdms)
+
+
+def test_panel_rules_reduce_to_the_fixed_panel_where_they_should():
+    """At the design PDMS thickness (0.4 mm) 'scaled' is the 0.8 mm panel; a gel that does
+    not stand proud of the panel makes 'flush' the fixed panel."""
+    fm = FoldModel(warm=None)
+    assert fm.angle(panel="scaled") == fm.angle(panel="fixed")
+    assert fm.angle(h_gel=0.3, panel="flush") == fm.angle(h_gel=0.3, panel="fixed")
+
+
+def test_panel_rule_checks_name_the_field():
+    from foldq.model import fold_angle
+
+    with pytest.raises(ValueError, match="panel"):
+        fold_angle(panel="raised")
+    with pytest.raises(ValueError, match=r"h_pdms must be <= the panel height \(panel='scaled'"):
+        fold_angle(panel="scaled", panel_thickness=0.3)
+
+
+def test_confining_the_proud_gel_removes_its_end_loss():
+    """The mechanism the panel rules test: with the fixed 0.8 mm panel, sample 2's gel stands
+    0.45 mm proud and its free end faces cost hinge length (the angle's intercept in the hinge
+    width, angle = slope * (w - loss)); raising the walls to the gel top removes most of it,
+    while the slope (the curvature of the bilayer) is the same within 2 %."""
+    fm = FoldModel(warm=None)
+    h_gel, h_pdms = SAMPLES[1]
+
+    def slope_loss(**kw):
+        a2, a4 = (fm.angle(h_gel=h_gel, h_pdms=h_pdms, hinge_width=w, **kw) for w in (2.0, 4.0))
+        s = (a4 - a2) / 2.0
+        return s, 2.0 - a2 / s
+
+    s_fixed, loss_fixed = slope_loss(panel="fixed")
+    s_flush, loss_flush = slope_loss(panel="flush")
+    assert loss_fixed > 0.4 and loss_flush < 0.2
+    assert s_flush == pytest.approx(s_fixed, rel=0.02)
+
+
+def test_rule_excludes_a_variant_off_on_the_refined_mesh():
+    f = _frame((4.0, 1.0))
+    f["refine2_gap"] = [np.nan, 0.2, 1.5]
+    f["refine2_failed"] = [0, 0, 0]
+    assert choose_default(f, "groove")["chosen"] == "groove"
+    f["refine2_gap"] = [np.nan, 0.2, 0.3]
+    assert choose_default(f, "groove")["chosen"] == "other"
+    f["refine2_failed"] = [0, 0, 1]
+    assert choose_default(f, "groove")["chosen"] == "groove"
