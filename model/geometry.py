@@ -51,8 +51,9 @@ VARIANTS = row("variant").choices
 BONDS = row("bond").choices
 #: How the panel height follows the printed thicknesses (the ``panel`` row).
 PANEL_RULES = row("panel").choices
-#: Design PDMS thickness under the gel (mm; the paper's target h2), the scale of ``"scaled"``.
-H_PDMS_DESIGN = default("h_pdms")
+#: Design gel and PDMS thickness in the hinge (mm; the paper's target h1, h2): the scale of
+#: ``"scaled"`` and the design crown of ``"crown"``.
+H_GEL_DESIGN, H_PDMS_DESIGN = default("h_gel"), default("h_pdms")
 
 
 def wall_height(rule: str, panel_thickness: float, h_pdms: float, h_gel: float) -> float:
@@ -67,8 +68,14 @@ def wall_height(rule: str, panel_thickness: float, h_pdms: float, h_gel: float) 
         the design ``h_pdms``): one extrusion setting prints every PDMS layer, so a sample whose
         floor came out 23 % thick (sample 1: 0.492 mm) has 23 % thicker panels, and its gel
         stands ``h_gel - h_pdms`` proud of them rather than ``h_gel + h_pdms - 0.8``.
-        ``"flush"``: the walls reach the gel top, so no gel stands proud (the gel's end faces
-        are bonded over their full height).
+        ``"crown"``: the gel fills the groove and crowns it by the design's proud height,
+        ``c = 0.6 + 0.4 - panel_thickness`` (0.2 mm): the gel print is referenced to the
+        groove, so a measured ``h_gel`` is the groove depth plus ``c`` and the walls stand at
+        ``h_pdms + h_gel - c`` (groove depth at least ``h_gel / 2``, which only thin gels,
+        ``h_gel < 2 c``, reach). ``"flush"``: the walls reach the gel top, so no gel stands
+        proud (the gel's end faces are bonded over their full height; the gel's top surface
+        then creases at the wall corner and the solution depends on the mesh, see the
+        hypotheses study).
     panel_thickness, h_pdms, h_gel : float
         Nominal panel thickness, PDMS under the gel and gel thickness (mm).
     """
@@ -76,6 +83,9 @@ def wall_height(rule: str, panel_thickness: float, h_pdms: float, h_gel: float) 
         return panel_thickness
     if rule == "scaled":
         return panel_thickness * (h_pdms / H_PDMS_DESIGN)
+    if rule == "crown":
+        crown = H_GEL_DESIGN + H_PDMS_DESIGN - panel_thickness
+        return h_pdms + max(h_gel - crown, 0.5 * h_gel)
     if rule == "flush":
         return max(panel_thickness, h_pdms + h_gel)
     raise ValueError(f"panel must be one of {PANEL_RULES}, got {rule!r}")

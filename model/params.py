@@ -238,8 +238,9 @@ TABLE: tuple[Param, ...] = (
     Param("panel", "", "fixed", "how the PDMS panel next to the hinge (the groove walls) follows "
           "the printed thicknesses: 'fixed' panel_thickness; 'scaled' with h_pdms, "
           "panel_thickness * h_pdms / 0.4 (the whole PDMS print over- or under-extruded alike); "
-          "'flush' raised to the gel top (see model.geometry.wall_height)", kind="choice",
-          choices=("fixed", "scaled", "flush"), spec="geometry"),
+          "'crown' so that the gel crowns the groove by the design's 0.2 mm; 'flush' raised to the "
+          "gel top (see model.geometry.wall_height)", kind="choice",
+          choices=("fixed", "scaled", "crown", "flush"), spec="geometry"),
     Param("variant", "", "groove", "hinge cross-section (see model.geometry)", kind="choice",
           choices=("groove", "overlap", "bridge", "bilayer"), spec="geometry"),
     Param("bond", "", "full", "gel bonded to every PDMS face ('full') or to the groove floor "

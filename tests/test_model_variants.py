@@ -185,6 +185,21 @@ def test_panel_rules_are_the_fixed_groove_with_their_wall_height():
         fm.angle(h_gel=h_gel, h_pdms=h_pdms, panel_thickness=0.8 * h_pdms / 0.4)
     assert fm.angle(h_gel=h_gel, h_pdms=h_pdms, panel="flush") == \
         fm.angle(h_gel=h_gel, h_pdms=h_pdms, panel_thickness=h_gel + h_pdms)
+    assert fm.angle(h_gel=h_gel, h_pdms=h_pdms, panel="crown") == pytest.approx(
+        fm.angle(h_gel=h_gel, h_pdms=h_pdms, panel_thickness=h_gel + h_pdms - 0.2), abs=1e-9)
+
+
+def test_crown_rule_wall_heights():
+    """The crown rule: walls at h_pdms + h_gel - 0.2 (the design crown), the groove at least
+    half the gel deep (continuous at h_gel = 0.4), and the design crown follows the nominal
+    panel thickness."""
+    from foldq.model.geometry import wall_height
+
+    assert wall_height("crown", 0.8, 0.473, 0.779) == pytest.approx(0.473 + 0.779 - 0.2)
+    assert wall_height("crown", 0.8, 0.4, 0.4) == pytest.approx(0.6)
+    assert wall_height("crown", 0.8, 0.4, 0.3) == pytest.approx(0.4 + 0.15)
+    assert wall_height("crown", 0.9, 0.4, 0.6) == pytest.approx(0.9)
+    assert wall_height("scaled", 0.8, 0.492, 0.923) == pytest.approx(0.984)
 
 
 def test_panel_rules_reduce_to_the_fixed_panel_where_they_should():
@@ -192,6 +207,7 @@ def test_panel_rules_reduce_to_the_fixed_panel_where_they_should():
     not stand proud of the panel makes 'flush' the fixed panel."""
     fm = FoldModel(warm=None)
     assert fm.angle(panel="scaled") == fm.angle(panel="fixed")
+    assert fm.angle(panel="crown") == fm.angle(panel="fixed")
     assert fm.angle(h_gel=0.3, panel="flush") == fm.angle(h_gel=0.3, panel="fixed")
 
 
