@@ -386,7 +386,7 @@ def _paper(ctx: Ctx, t: dict) -> StudySpec:
     cls = paper.PaperConfig
     kw, _, out = _common(ctx, t["study"], "paper", cls)
     hints = fields_of(cls)
-    allowed = [n for n in hints if n != "seed"]
+    allowed = [n for n in hints if n not in ("seed", "store", "progress")]
     _known(ctx, "paper", t["paper"], allowed)
     for k, v in t["paper"].items():
         if hints[k] is CalibrationConfig:

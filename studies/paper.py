@@ -25,14 +25,17 @@ theta_t (so that they can be judged on the sample-2 and ratio rows); the bar tab
 within 1 deg, sample 2 within 2 deg, every ratio within 0.04) with the closest setting and the
 reason where the defaults miss; a 3D bound (:mod:`model.solid3d`) and the figures.
 
-Run ``python -m studies.paper`` for the full study; it writes ``results/paper/``.
+The FE solves are shared between settings, calibrations and figures and spread over
+``workers`` processes (:mod:`studies.paper_solves`); the numbers are those of solving each
+setting on its own, from rest. Run ``python -m foldq.studies.paper --help`` for the full
+study (it writes ``./foldq-results/paper/`` unless given ``--out``).
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
 import dataclasses
-import json
+import functools
 import logging
 import time
 from dataclasses import dataclass, field, replace
@@ -40,13 +43,11 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from foldq.model import FoldModel, FoldSolveError, defaults, model_version
-from foldq.model.materials import ALPHA_TABLE, ALPHA_TABLE_T, SWELLING_READINGS
-from foldq.model.materials import swelling_strain as reading_strain
-from foldq.model.path import CoolingPath, PathModel
+from foldq.model import defaults, model_version
+from foldq.model.materials import ALPHA_TABLE, ALPHA_TABLE_T
 
 from . import io
-from .calibrate import CalibrationConfig, CalibrationResult, calibrate
+from .calibrate import CalibrationConfig, CalibrationResult
 from .data import (
     E_GEL_COLD,
     E_GEL_HOT,
@@ -58,18 +59,37 @@ from .data import (
     THETA_A_READINGS,
 )
 from .io import jsonable
+from .paper_settings import (
+    CLOSEST_FALLBACK,
+    Setting,
+    assemble,
+    default_settings,
+    recalibrated,
+    recalibration,
+    reproduce,
+    setting_points,
+    start_settings,
+    to_recalibrate,
+    with_width,
+)
+from .paper_solves import Point, Scheduler, Solves, calibration_task
 from .paper_tables import (
     BAR,
     PaperResult,
+    Reproduction,
     bar_table,
     solid3d_row,
+    solid3d_solve,
+    solid3d_thickness,
     summary_rows,
-    sweeps_table,
+    sweep_grid,
+    sweeps_frame,
     swelling_tables,
     table2,
     theta_a_table,
 )
 from .paths import default_out
+from .progress import StudyProgress
 from .provenance import provenance
 
 __all__ = [
@@ -83,7 +103,10 @@ __all__ = [
     "Reproduction",
     "PaperResult",
     "default_settings",
+    "setting_points",
+    "assemble",
     "reproduce",
+    "recalibrated",
     "run",
     "write",
 ]
@@ -93,69 +116,6 @@ log = logging.getLogger(__name__)
 #: Printed samples, target, moduli, temperatures and the paper's numbers: :mod:`studies.data`.
 E_COLD = E_GEL_COLD
 E_HOT = E_GEL_HOT
-
-
-#: The closest setting found by the two-parameter groove calibration (used when the
-#: calibration is not run, e.g. at smoke size): hinge width on its 9.9 mm bound.
-CLOSEST_FALLBACK = (("hinge_width", 9.9), ("swelling_strain", 0.153))
-
-
-@dataclass(frozen=True)
-class Setting:
-    """One model setting of the reproduction: the defaults with some parameters changed.
-
-    Attributes
-    ----------
-    name : str
-    params : tuple of (str, object)
-        Fold parameters (``model.defaults()`` keys) that differ from the defaults.
-    path : bool
-        Temperature-path (incremental) elasticity instead of hyperelasticity.
-    hot_rule : {"covary", "fixed"}
-        Path only: the 45 C modulus used with min / max E at 22 C: ``"covary"`` takes Table 1's
-        min / max at 45 C too (230 / 418 kPa), ``"fixed"`` keeps 324 kPa.
-    reading : str
-        Path only: shape of the free-swelling curve along the path (scaled to the setting's
-        swelling strain).
-    defensible : bool
-        Whether the setting is a physically defensible reading of the paper (False for
-        settings whose swelling strain contradicts the measured free swelling).
-    note : str
-        Why the setting is (not) defensible.
-    """
-
-    name: str
-    params: tuple[tuple[str, object], ...] = ()
-    path: bool = False
-    hot_rule: str = "covary"
-    reading: str = "secant"
-    defensible: bool = True
-    note: str = ""
-
-    def __post_init__(self):
-        if self.hot_rule not in ("covary", "fixed"):
-            raise ValueError(f"hot_rule must be 'covary' or 'fixed', got {self.hot_rule!r}")
-        if self.reading not in SWELLING_READINGS:
-            raise ValueError(f"reading must be one of {SWELLING_READINGS}, got {self.reading!r}")
-
-    def kwargs(self) -> dict:
-        """Fold parameters that differ from the defaults."""
-        return dict(self.params)
-
-    def with_params(self, name: str, **params) -> Setting:
-        """A copy named ``name`` with ``params`` changed too."""
-        d = self.kwargs()
-        d.update(params)
-        return replace(self, name=name, params=tuple(sorted(d.items())))
-
-    def noted(self, note: str) -> Setting:
-        """A copy with ``note`` (why the setting is measured / defensible)."""
-        return replace(self, note=note)
-
-    def on_path(self, rule: str) -> Setting:
-        """A copy with temperature-path elasticity and 45 C-modulus rule ``rule``."""
-        return replace(self, path=True, hot_rule=rule,
-                       note=f"temperature-path elasticity, E(45 C) {rule}")
 
 
 @dataclass(frozen=True)
@@ -199,6 +159,13 @@ class PaperConfig:
         The numbers do not depend on it (every solve starts from rest).
     seed : int
         Unused by the deterministic solves; recorded for provenance.
+    store : Path or None
+        Run store (SQLite) of the 2D solves (:mod:`studies.paper_solves`): a rerun of the
+        same model version solves nothing again. None: the solves are shared within the run
+        only.
+    progress : bool
+        One progress bar with an ETA and a line per finished calibration / 3D solve and for
+        the settings (stderr); False prints nothing.
     """
 
     smoke: bool = False
@@ -220,6 +187,8 @@ class PaperConfig:
     solid3d_z_ratio: float = 1.0
     workers: int = 2
     seed: int = 0
+    store: Path | None = None
+    progress: bool = True
 
     @classmethod
     def smoke_size(cls) -> PaperConfig:
@@ -228,7 +197,7 @@ class PaperConfig:
             smoke=True, samples=(2, 5), hinge_widths=(), path_steps=6, sweep_points=3,
             solid3d=False, calibrate_closest=False, calibration_starts=(), recalibrate=False,
             calibration_hinge=replace(CalibrationConfig.hinge_width_only(), xtol=1e-6),
-            workers=1,
+            workers=1, progress=False,
         )
 
     def __post_init__(self):
@@ -244,219 +213,163 @@ class PaperConfig:
             raise ValueError(f"workers must be >= 1, got {self.workers!r}")
 
 
-_LOW_EPS = ("swelling strain {eps:.3f} is far below every reading of the measured free "
-            "swelling (0.69-0.90)")
+def _deformed_points() -> dict[str, Point]:
+    """Hinges of the deformed-shape figure (from rest: the branch of the tables)."""
+    return {"target": Point.of({"h_gel": TARGET[0], "h_pdms": TARGET[1]}),
+            "sample 2": Point.of({"h_gel": SAMPLES[1][0], "h_pdms": SAMPLES[1][1]})}
 
 
-def default_settings(config: PaperConfig, closest: dict) -> list[Setting]:
-    """The settings measured: the defaults, then one change at a time from them.
-
-    Parameters
-    ----------
-    config : PaperConfig
-    closest : dict
-        Parameters of the two-parameter groove calibration (hinge width, swelling strain).
-    """
-    base = Setting("defaults", note="groove, contact, secant 0.9016, swollen volume, "
-                   "hyperelastic, plane strain, hinge calibrated on theta_t")
-    eps = {r: reading_strain(r) for r in SWELLING_READINGS}
-    cl_eps = float(closest.get("swelling_strain", np.nan))
-    s = [
-        base,
-        base.with_params("variant overlap", variant="overlap")
-        .noted("over-printed gel cap bonded to the panels (creases)"),
-        base.with_params("path (45 C E covary 230/324/418)").on_path("covary"),
-        Setting("closest: 2-parameter groove calibration", tuple(sorted(closest.items())),
-                defensible=False, note=_LOW_EPS.format(eps=cl_eps)),
-    ]
-    if config.smoke:
-        return s
-    s += [
-        *[base.with_params(f"hinge width {w:g} mm", hinge_width=w)
-          .noted("hinge width not published") for w in config.hinge_widths],
-        base.with_params("integrated reading", swelling_strain=eps["integrated"])
-        .noted(f"swelling strain {eps['integrated']:.4f}"),
-        base.with_params("table reading", swelling_strain=eps["table"])
-        .noted(f"swelling strain {eps['table']:.4f}"),
-        base.with_params("energy per reference volume", energy="reference")
-        .noted("energy density per unswollen volume"),
-        base.with_params("generalised plane strain", generalized_plane_strain=True)
-        .noted("uniform out-of-plane stretch, zero resultant (10 mm wide strip)"),
-        base.with_params("path (45 C E fixed 324)").on_path("fixed"),
-        Setting("clue: groove 6 mm, strain 0.3", (("hinge_width", 6.0),
-                                                  ("swelling_strain", 0.3)),
-                defensible=False, note=_LOW_EPS.format(eps=0.3)),
-    ]
-    return s
+def _solid3d_points(label: str) -> tuple[Point, Point]:
+    h = solid3d_thickness(label)
+    kw = {"h_gel": h[0], "h_pdms": h[1]}
+    return Point.of(kw), Point.of({**kw, "generalized_plane_strain": True})
 
 
-@dataclass(frozen=True)
-class Reproduction:
-    """The paper's rows for one setting.
+#: Progress weights of the tasks (about the number of 2D solves they take).
+_WEIGHT = {"calibration": 60, "hinge": 10, "solid3d": 150}
 
-    Attributes
-    ----------
-    setting : Setting
-    theta_t : float
-        Target thickness, average E (deg); NaN if the solve failed.
-    theta : pandas.DataFrame
-        One row per solved sample: ``sample, h_gel, h_pdms, theta_min, theta_avg, theta_max,
-        ratio_min, ratio_max`` (angles in deg, NaN for failed solves).
-    failures : tuple of dict
-        ``case, E_gel, reason, load_fraction`` of every failed solve.
-    seconds : float
-        Wall time of the setting (s).
+
+class _Plan:
+    """What one run solves, in the order that keeps both cores busy, and its results.
+
+    Long chains first (the two-parameter calibrations, the 3D solves, the hinge-width
+    re-calibrations), then every point of the settings known in advance, the figures'
+    points; the settings that need a calibration's result are queued when it is done.
     """
 
-    setting: Setting
-    theta_t: float
-    theta: pd.DataFrame = field(repr=False)
-    failures: tuple[dict, ...]
-    seconds: float
+    def __init__(self, config: PaperConfig, sch: Scheduler, bar: StudyProgress):
+        self.c, self.sch, self.bar = config, sch, bar
+        self.cal_h = self.cal = None
+        self.others: dict[int, CalibrationResult] = {}
+        self.recal: dict = {}
+        self.sol3: dict[str, dict] = {}
+        self.seconds: dict[str, float] = {}
+        closest = dict(CLOSEST_FALLBACK) if not config.calibrate_closest else {}
+        self.base = [s for s in default_settings(config, closest)
+                     if closest or not s.name.startswith("closest")]
 
-    def sample(self, k: int) -> pd.Series:
-        """Row of sample ``k`` (1-based)."""
-        return self.theta.set_index("sample").loc[k]
+    def start(self) -> None:
+        c, sch = self.c, self.sch
+        known = dict(sch.solves.outcomes)
+        if c.calibrate_closest:
+            sch.task(calibration_task, c.calibration, None, known, then=self._closest_done,
+                     weight=2 * _WEIGHT["calibration"])
+        if c.solid3d:
+            for label in ("sample 2", "target"):
+                sch.task(solid3d_solve, label, c.solid3d_nz, c.solid3d_z_ratio,
+                         then=functools.partial(self._solid3d_done, label),
+                         weight=_WEIGHT["solid3d"])
+        for i, st in enumerate(c.calibration_starts if c.calibrate_closest else ()):
+            sch.task(calibration_task, replace(c.calibration, start=tuple(st)), None, known,
+                     then=functools.partial(self._start_done, i), weight=_WEIGHT["calibration"])
+        for st in to_recalibrate(self.base) if c.recalibrate else ():
+            key = recalibration(st, c)
+            if key not in self.recal:
+                self.recal[key] = None
+                sch.task(calibration_task, *key, known, weight=_WEIGHT["hinge"],
+                         then=functools.partial(self._recal_done, key))
+        sch.task(calibration_task, c.calibration_hinge, None, known, then=self._hinge_done,
+                 weight=_WEIGHT["hinge"])
+        sch.need(_deformed_points().values(), full=True)
+        pts = [p for s in self.base for _, _, p in setting_points(s, c.samples, c.path_steps)]
+        sch.need(sorted(pts, key=lambda p: p.kind != "path"))  # the slower path solves first
+        if c.solid3d:
+            sch.need([p for lb in ("target", "sample 2") for p in _solid3d_points(lb)])
+        sch.need(Point.of({"h_gel": h[0], "h_pdms": h[1]}) for _, h in
+                 sweep_grid(c.sweep_points))
 
-    def ratio_gaps(self) -> dict:
-        """``ratio_min[k]``, ``ratio_max[k]`` minus the paper's, per solved sample."""
-        out = {}
-        for _, r in self.theta.iterrows():
-            k = int(r["sample"])
-            out[f"ratio_min[{k}]"] = r["ratio_min"] - PAPER["ratio_min"][k - 1]
-            out[f"ratio_max[{k}]"] = r["ratio_max"] - PAPER["ratio_max"][k - 1]
-        return out
+    def _merge(self, name: str, result):
+        res, new, seconds = result
+        for p, o in new.items():
+            self.sch.solves.add(p, o)
+        self.seconds[name] = seconds
+        return res
 
-    def to_dict(self) -> dict:
-        """One flat row: theta_t, sample 2 min/avg/max, the ratios, worst ratio gap, failures."""
-        s2 = self.sample(2)
-        gaps = np.array(list(self.ratio_gaps().values()), dtype=float)
-        row = {
-            "setting": self.setting.name,
-            "defensible": self.setting.defensible,
-            "theta_t": self.theta_t,
-            "s2_min": s2["theta_min"],
-            "s2_avg": s2["theta_avg"],
-            "s2_max": s2["theta_max"],
-        }
-        for _, r in self.theta.iterrows():
-            k = int(r["sample"])
-            row[f"theta_a[{k}]"] = r["theta_avg"]
-        for _, r in self.theta.iterrows():
-            k = int(r["sample"])
-            row[f"ratio_min[{k}]"] = r["ratio_min"]
-            row[f"ratio_max[{k}]"] = r["ratio_max"]
-        finite = gaps[np.isfinite(gaps)]
-        row["max_ratio_gap"] = float(np.max(np.abs(finite))) if finite.size else np.nan
-        row["n_failed"] = len(self.failures)
-        row["failures"] = "; ".join(
-            f"{f['case']} E={f['E_gel']:g}: {f['reason']}" for f in self.failures
-        )
-        row["seconds"] = self.seconds
-        row["params"] = json.dumps(dict(self.setting.params))
-        row["path"] = self.setting.path
-        row["note"] = self.setting.note
-        return row
+    def _settings_of(self, setting: Setting) -> None:
+        self.sch.need(p for _, _, p in setting_points(setting, self.c.samples,
+                                                     self.c.path_steps))
 
-    def to_frame(self) -> pd.DataFrame:
-        """The per-sample angles and ratios."""
-        return self.theta.copy()
+    def _closest_done(self, result) -> None:
+        self.cal = _raise(self._merge("calibration two-parameter", result))
+        self.bar.note(_cal_line("two-parameter calibration", self.cal, result[2]))
+        self._settings_of(default_settings(self.c, dict(self.cal.values))[3])
 
+    def _start_done(self, i: int, result) -> None:
+        cal = _raise(self._merge(f"calibration start {i + 2}", result))
+        self.others[i] = cal
+        self.bar.note(_cal_line(f"two-parameter calibration from start {i + 2}", cal,
+                                result[2]))
+        self._settings_of(start_settings([cal])[0])
 
-def _angle(setting: Setting, fm: FoldModel, pm: PathModel, path_steps: int, h, level: int,
-           case: str, failures: list) -> float:
-    """One angle (deg); NaN, with the failure recorded in ``failures``, when it fails."""
-    kw = setting.kwargs()
-    kw.update(h_gel=h[0], h_pdms=h[1], E_gel=E_COLD[level])
-    try:
-        if not setting.path:
-            return fm.angle(**kw)
-        E_hot = E_HOT[level] if setting.hot_rule == "covary" else E_HOT[1]
-        path = CoolingPath(E_gel_hot=E_hot, reading=setting.reading, n_steps=path_steps)
-        return pm.angle(path, **kw)
-    except (FoldSolveError, ValueError) as err:
-        reason = getattr(err, "reason", str(err))
-        lf = getattr(err, "load_fraction", np.nan)
-        failures.append({"case": case, "E_gel": E_COLD[level], "reason": str(reason),
-                         "load_fraction": float(lf)})
-        log.warning("%s: no equilibrium for %s (%s); angle set to NaN", setting.name, kw, err)
-        return float("nan")
+    def _hinge_done(self, result) -> None:
+        self.cal_h = _raise(self._merge("calibration hinge width", result))
+        self.bar.note(_cal_line("hinge-width calibration", self.cal_h, result[2]))
 
+    def _recal_done(self, key, result) -> None:
+        cc, _ = key
+        res = self._merge(f"re-calibration {dict(cc.fixed)}", result)
+        self.recal[key] = res
+        if isinstance(res, CalibrationResult):
+            for st in to_recalibrate(self.base):
+                if recalibration(st, self.c) == key:
+                    self._settings_of(with_width(st, res))
 
-def reproduce(setting: Setting, samples=(1, 2, 3, 4, 5), path_steps: int = 23) -> Reproduction:
-    """Solve theta_t and min / avg / max E of ``samples`` for one setting.
+    def _solid3d_done(self, label: str, row: dict) -> None:
+        self.sol3[label] = row
+        self.bar.note(f"3D {label}: {row['seconds_3d']:.1f} s"
+                      + (f" (failed: {row['failure']})" if row["failure"] else ""))
 
-    Every solve starts from rest (``FoldModel(warm=None)``): deterministic, and the overlap
-    variant can have more than one equilibrium. Failed solves are recorded, not raised.
-    """
-    t0 = time.perf_counter()
-    fm, pm = FoldModel(warm=None), PathModel()
-    failures: list = []
-    theta_t = _angle(setting, fm, pm, path_steps, TARGET, 1, "target", failures)
-    rows = []
-    for k in samples:
-        h = SAMPLES[k - 1]
-        th = [_angle(setting, fm, pm, path_steps, h, lv, f"sample {k}", failures)
-              for lv in range(3)]
-        rows.append({
-            "sample": k, "h_gel": h[0], "h_pdms": h[1],
-            "theta_min": th[0], "theta_avg": th[1], "theta_max": th[2],
-            "ratio_min": th[0] / th[1], "ratio_max": th[2] / th[1],
-        })
-    rep = Reproduction(setting, float(theta_t), pd.DataFrame(rows), tuple(failures),
-                       time.perf_counter() - t0)
-    log.info("%s: theta_t %.2f, s2 %.2f, %d failed (%.1f s)", setting.name, theta_t,
-             rep.sample(2)["theta_avg"], len(failures), rep.seconds)
-    return rep
+    def recalibrated_rows(self, settings: list[Setting], solves: Solves):
+        """Rows of the re-calibration table and the re-calibrated reproductions."""
+        rows, reps = [], []
+        for st in to_recalibrate(settings) if self.c.recalibrate else ():
+            c = self.recal[recalibration(st, self.c)]
+            if not isinstance(c, CalibrationResult):
+                rows.append({"setting": st.name, "hinge_width": np.nan, "theta_t": np.nan,
+                             "n_evaluations": np.nan, "at_bound": "", "failure": str(c)})
+                continue
+            rows.append({"setting": st.name, "hinge_width": c.values["hinge_width"],
+                         "theta_t": c.theta_t, "n_evaluations": c.n_evaluations,
+                         "at_bound": ",".join(c.at_bound), "failure": ""})
+            reps.append(assemble(with_width(st, c), solves, self.c.samples,
+                                 self.c.path_steps))
+        return rows, reps
 
 
-class _PathAngle:
-    """``angle(**params)`` of the path model, for the calibration (average E path)."""
-
-    def __init__(self, setting: Setting, path_steps: int):
-        self.setting, self.steps, self.pm = setting, path_steps, PathModel()
-
-    def angle(self, **params) -> float:
-        path = CoolingPath(E_gel_hot=E_HOT[1], reading=self.setting.reading, n_steps=self.steps)
-        return self.pm.angle(path, **params)
+def _raise(res):
+    if isinstance(res, Exception):
+        raise res
+    return res
 
 
-def recalibrated(setting: Setting, config: PaperConfig) -> tuple[Setting, CalibrationResult]:
-    """``setting`` with its hinge width re-calibrated on theta_t = 52 deg."""
-    fixed = {k: v for k, v in setting.params if k != "hinge_width"}
-    cc = CalibrationConfig.hinge_width_only(**fixed)
-    model = _PathAngle(setting, config.path_steps) if setting.path else None
-    cal = calibrate(cc, model=model)
-    w = cal.values["hinge_width"]
-    new = setting.with_params(f"{setting.name}, hinge re-calibrated ({w:.3f} mm)",
-                              hinge_width=w)
-    return new, cal
+def _cal_line(name: str, cal: CalibrationResult, seconds: float) -> str:
+    bound = f", on the bound of {', '.join(cal.at_bound)}" if cal.at_bound else ""
+    return f"{name}: {cal.n_evaluations} evaluations{bound} ({seconds:.1f} s)"
 
 
-def _recalibrated_row(setting: Setting, config: PaperConfig):
-    """Task: re-calibrate the hinge width of ``setting`` and reproduce it (or record why not)."""
-    try:
-        new, c = recalibrated(setting, config)
-    except (FoldSolveError, ValueError) as err:
-        return {"setting": setting.name, "hinge_width": np.nan, "theta_t": np.nan,
-                "n_evaluations": np.nan, "at_bound": "", "failure": str(err)}, None
-    row = {"setting": setting.name, "hinge_width": c.values["hinge_width"],
-           "theta_t": c.theta_t, "n_evaluations": c.n_evaluations,
-           "at_bound": ",".join(c.at_bound), "failure": ""}
-    return row, reproduce(new, config.samples, config.path_steps)
+def _solve_all(config: PaperConfig, solves: Solves, bar: StudyProgress) -> _Plan:
+    """Run every solve of the study on ``config.workers`` processes (1: one thread)."""
+    if config.workers > 1:
+        pool = cf.ProcessPoolExecutor(max_workers=config.workers)
+    else:  # one worker thread: the same code path, solves in submission order
+        pool = cf.ThreadPoolExecutor(max_workers=1)
+    with pool:
+        sch = Scheduler(pool, solves, bar)
+        plan = _Plan(config, sch, bar)
+        plan.start()
+        sch.run()
+    return plan
 
 
-def _reproduce_task(setting: Setting, config: PaperConfig) -> Reproduction:
-    return reproduce(setting, config.samples, config.path_steps)
-
-
-def run(config: PaperConfig | None = None) -> PaperResult:
+def run(config: PaperConfig | None = None, *, progress_position: int = 0) -> PaperResult:
     """Run the reproduction study (writes nothing; :func:`write` turns it into files).
 
     Parameters
     ----------
     config : PaperConfig, optional
         ``PaperConfig()`` is the full study; ``PaperConfig.smoke_size()`` the test size.
+    progress_position : int
+        Terminal line of the progress bar (``foldq report`` puts it under the UQ study's).
 
     Returns
     -------
@@ -464,43 +377,47 @@ def run(config: PaperConfig | None = None) -> PaperResult:
     """
     config = config or PaperConfig()
     t_start = time.perf_counter()
-    timings: dict[str, float] = {}
     readings, free = swelling_tables()
-    if config.workers > 1:
-        pool = cf.ProcessPoolExecutor(max_workers=config.workers)
-    else:  # one worker thread: the same code path, solves in submission order
-        pool = cf.ThreadPoolExecutor(max_workers=1)
-    with pool:
-        # the 3D solves are the longest tasks: queue them first
-        fut3d = ([pool.submit(solid3d_row, c, config.solid3d_nz, config.solid3d_z_ratio)
-                  for c in ("target", "sample 2")] if config.solid3d else [])
-        t0 = time.perf_counter()
-        cal_h, cal, others = _calibrations(pool, config)
-        timings["calibration"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        closest = dict(cal.values) if cal is not None else dict(CLOSEST_FALLBACK)
-        settings = default_settings(config, closest) + _start_settings(others)
-        reps, recal_rows = _reproductions(pool, settings, config)
-        timings["settings_and_recalibrated"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        fut_sw = pool.submit(sweeps_table, config.sweep_points)
-        fut_def = pool.submit(_deformed)
-        sweeps, deformed = fut_sw.result(), fut_def.result()
-        timings["sweeps_and_shapes"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        sol3 = pd.DataFrame([f.result() for f in fut3d])
-        timings["solid3d_wait"] = time.perf_counter() - t0
+    solves = Solves(_open_store(config.store))
+    solves.preload()
+    stored = set(solves.outcomes)
+    bar = StudyProgress("paper", 0, enabled=config.progress, position=progress_position)
+    try:
+        bar.label("calibrations, settings, 3D and figures")
+        plan = _solve_all(config, solves, bar)
+    finally:
+        bar.close()
+    closest = dict(plan.cal.values) if plan.cal is not None else dict(CLOSEST_FALLBACK)
+    others = [plan.others[i] for i in sorted(plan.others)]
+    settings = default_settings(config, closest) + start_settings(others)
+    reps = [assemble(s, solves, config.samples, config.path_steps) for s in settings]
+    recal_rows, recal_reps = plan.recalibrated_rows(settings, solves)
+    reps += recal_reps
     effects = pd.DataFrame([r.to_dict() for r in reps])
     failures = pd.DataFrame(
         [{"setting": r.setting.name, **f} for r in reps for f in r.failures],
         columns=["setting", "case", "E_gel", "reason", "load_fraction"],
     )
+    sol3 = pd.DataFrame([solid3d_row(lb, config.solid3d_nz, config.solid3d_z_ratio,
+                                     *(solves[p].value() for p in _solid3d_points(lb)),
+                                     plan.sol3[lb])
+                         for lb in ("target", "sample 2") if config.solid3d])
+    grid = sweep_grid(config.sweep_points)
+    sweeps = sweeps_frame(grid, [_sweep_angle(solves[Point.of({"h_gel": h[0],
+                                                               "h_pdms": h[1]})])
+                                 for _, h in grid])
+    deformed = {k: _full(solves, p) for k, p in _deformed_points().items()}
     d = reps[0]
     th = table2(d.theta)
     model_a = np.full(5, np.nan)
     model_a[th["sample"].to_numpy() - 1] = th["theta_avg"].to_numpy()
-    summary = summary_rows(d, th, free, model_a, cal_h, sol3)
-    timings["total"] = time.perf_counter() - t_start
+    summary = summary_rows(d, th, free, model_a, plan.cal_h, sol3)
+    stats = _solve_stats(solves, stored)
+    bar.note(f"{len(reps)} settings, {stats['computed']} solves computed, "
+             f"{stats['from_store']} from the run store, {stats['failed']} failed "
+             f"(recorded as NaN) ({time.perf_counter() - t_start:.1f} s)")
+    timings = {**plan.seconds, "solid3d": {k: v["seconds_3d"] for k, v in plan.sol3.items()},
+               "total": time.perf_counter() - t_start}
     prov = provenance(config=jsonable(dataclasses.asdict(config)), seed=config.seed)
     prov.update({
         "git_describe": prov["code_version"],
@@ -509,59 +426,46 @@ def run(config: PaperConfig | None = None) -> PaperResult:
         "alpha_table": {"T": list(ALPHA_TABLE_T), "alpha": list(ALPHA_TABLE)},
         "theta_a_reading": {"name": THETA_A_READING, "values": list(THETA_A)},
         "seconds": timings,
+        "solves": stats,
+        "timing_kind": "warm" if stats["computed"] == 0 else "cold",
     })
     return PaperResult(
         summary=summary, readings=readings, free_swelling=free, table2=th,
         theta_a_readings=theta_a_table(d.theta_t, model_a), effects=effects,
-        failures=failures, bar=bar_table(effects), calibration_hinge=cal_h, calibration=cal,
-        calibration_other=tuple(others), recalibrations=pd.DataFrame(recal_rows),
-        solid3d=sol3, sweeps=sweeps, provenance=prov, deformed=deformed,
+        failures=failures, bar=bar_table(effects), calibration_hinge=plan.cal_h,
+        calibration=plan.cal, calibration_other=tuple(others),
+        recalibrations=pd.DataFrame(recal_rows), solid3d=sol3, sweeps=sweeps,
+        provenance=prov, deformed=deformed,
     )
 
 
-def _calibrations(pool, config: PaperConfig):
-    """Hinge width alone (the default) and the two-parameter groove calibration(s)."""
-    fut_cal = pool.submit(calibrate, config.calibration) if config.calibrate_closest else None
-    fut_oth = [pool.submit(calibrate, replace(config.calibration, start=tuple(st)))
-               for st in config.calibration_starts] if config.calibrate_closest else []
-    cal_h = calibrate(config.calibration_hinge)
-    cal = fut_cal.result() if fut_cal is not None else None
-    return cal_h, cal, [f.result() for f in fut_oth]
+def _sweep_angle(o) -> float:
+    if not o.ok and o.error_type != "FoldSolveError":
+        raise o.error()
+    return o.angle if o.ok else float("nan")
 
 
-def _start_settings(others: list[CalibrationResult]) -> list[Setting]:
-    """The two-parameter calibration from its other starts, as (non-defensible) settings."""
-    return [Setting(
-        f"2-parameter calibration from start {tuple(round(x, 4) for x in c.config.start)}",
-        tuple(sorted(c.values.items())), defensible=False,
-        note=f"ends on the bound of {', '.join(c.at_bound) or 'none'}; swelling strain "
-             f"{c.values['swelling_strain']:.3f} outside the measured readings 0.69-0.90",
-    ) for c in others]
+def _full(solves: Solves, p: Point):
+    if p not in solves.results:
+        raise solves[p].error()
+    return solves.results[p]
 
 
-def _reproductions(pool, settings: list[Setting], config: PaperConfig):
-    """Every setting, then the defensible ones with the hinge width re-calibrated."""
-    fut_rep = [pool.submit(_reproduce_task, st, config) for st in settings]
-    fut_rec = []
-    if config.recalibrate:
-        fut_rec = [pool.submit(_recalibrated_row, st, config) for st in settings[1:]
-                   if st.defensible and "hinge_width" not in st.kwargs()]
-    reps = [f.result() for f in fut_rep]
-    recal_rows = []
-    for f in fut_rec:
-        row, rep = f.result()
-        recal_rows.append(row)
-        if rep is not None:
-            reps.append(rep)
-    return reps, recal_rows
+def _solve_stats(solves: Solves, stored: set) -> dict:
+    """Distinct 2D points of this run: computed, read from the run store, failed."""
+    return {"points": len(solves.outcomes), "computed": solves.computed,
+            "from_store": len(stored), "failed": sum(not o.ok for o in solves.outcomes.values()),
+            "solve_seconds": sum(o.seconds for p, o in solves.outcomes.items()
+                                 if p not in stored)}
 
 
-def _deformed() -> dict:
-    """Solved hinges for the deformed-shape figure (from rest: the branch of the tables)."""
-    solve_fold = FoldModel(warm=None).solve
-    return {"target": solve_fold(h_gel=TARGET[0], h_pdms=TARGET[1]),
-            "sample 2": solve_fold(h_gel=SAMPLES[1][0], h_pdms=SAMPLES[1][1])}
+def _open_store(path):
+    if path is None:
+        return None
+    from foldq import uq
 
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    return uq.SQLiteStore(path)
 
 def write(result: PaperResult, out_dir: Path | None = None, figures: bool = True) -> Path:
     """Write the CSV tables, ``summary.json`` and the figures of ``result`` to ``out_dir``.
@@ -585,8 +489,35 @@ def write(result: PaperResult, out_dir: Path | None = None, figures: bool = True
     return out
 
 
+def main(argv: list[str] | None = None) -> int:
+    """``python -m foldq.studies.paper``: the full study into ``--out`` (default
+    ``./foldq-results/paper``, under the working directory)."""
+    import argparse
+
+    from .paths import resolve
+
+    ap = argparse.ArgumentParser(prog="python -m foldq.studies.paper",
+                                 description=__doc__.splitlines()[0])
+    ap.add_argument("--out", help="output folder (default ./foldq-results/paper)")
+    ap.add_argument("--store", help="run store of the 2D solves (SQLite file; default none: "
+                                    "solves shared within the run only)")
+    ap.add_argument("--workers", type=int, default=PaperConfig.workers,
+                    help="processes (default %(default)s)")
+    ap.add_argument("--smoke", action="store_true", help="the test size (seconds)")
+    ap.add_argument("--quiet", action="store_true", help="no progress bar, no stage lines")
+    ap.add_argument("-v", "--verbose", action="store_true", help="log at INFO")
+    a = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO if a.verbose else logging.WARNING,
+                        format="%(asctime)s %(name)s %(message)s")
+    base = PaperConfig.smoke_size() if a.smoke else PaperConfig()
+    cfg = replace(base, workers=a.workers, progress=not a.quiet,
+                  store=None if a.store is None else resolve(a.store))
+    res = run(cfg)
+    where = write(res, None if a.out is None else resolve(a.out))
+    if not a.quiet:
+        print(f"wrote {where}")
+    return 0
+
+
 if __name__ == "__main__":
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
-    res = run(PaperConfig())
-    where = write(res)
-    log.info("wrote %s\n%s", where, res.summary.to_string())
+    raise SystemExit(main())

@@ -4,20 +4,22 @@ bar, the thickness sweeps and the 3D row."""
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
-from foldq.model import FoldModel, FoldSolveError
+from foldq.model import FoldSolveError
 from foldq.model.materials import SWELLING_READINGS, free_swelling_curve
 from foldq.model.materials import swelling_strain as reading_strain
 
 from .calibrate import CalibrationResult
 from .data import PAPER, SAMPLES, T_MEASURED, TARGET, THETA_A, THETA_A_READING, THETA_A_READINGS
 
-__all__ = ["BAR", "PaperResult", "swelling_tables", "table2", "summary_rows", "bar_table",
-           "theta_a_table", "sweeps_table", "solid3d_row", "H_PDMS_PRINTED"]
+__all__ = ["BAR", "PaperResult", "Reproduction", "swelling_tables", "table2", "summary_rows",
+           "bar_table", "theta_a_table", "sweep_grid", "sweeps_frame", "solid3d_solve",
+           "solid3d_row", "solid3d_thickness", "H_PDMS_PRINTED"]
 
 #: The bar: tolerance of each row family (deg for angles, - for ratios).
 BAR = {"theta_t": 1.0, "sample2": 2.0, "ratio": 0.04}
@@ -120,6 +122,80 @@ class PaperResult:
         }
 
 
+@dataclass(frozen=True)
+class Reproduction:
+    """The paper's rows for one setting.
+
+    Attributes
+    ----------
+    setting : studies.paper.Setting
+    theta_t : float
+        Target thickness, average E (deg); NaN if the solve failed.
+    theta : pandas.DataFrame
+        One row per solved sample: ``sample, h_gel, h_pdms, theta_min, theta_avg, theta_max,
+        ratio_min, ratio_max`` (angles in deg, NaN for failed solves).
+    failures : tuple of dict
+        ``case, E_gel, reason, load_fraction`` of every failed solve.
+    seconds : float
+        Solve time of the setting's points (s, each point as first solved; a point shared
+        with other settings or a calibration counts in each).
+    """
+
+    setting: object
+    theta_t: float
+    theta: pd.DataFrame = field(repr=False)
+    failures: tuple[dict, ...]
+    seconds: float
+
+    def sample(self, k: int) -> pd.Series:
+        """Row of sample ``k`` (1-based)."""
+        return self.theta.set_index("sample").loc[k]
+
+    def ratio_gaps(self) -> dict:
+        """``ratio_min[k]``, ``ratio_max[k]`` minus the paper's, per solved sample."""
+        out = {}
+        for _, r in self.theta.iterrows():
+            k = int(r["sample"])
+            out[f"ratio_min[{k}]"] = r["ratio_min"] - PAPER["ratio_min"][k - 1]
+            out[f"ratio_max[{k}]"] = r["ratio_max"] - PAPER["ratio_max"][k - 1]
+        return out
+
+    def to_dict(self) -> dict:
+        """One flat row: theta_t, sample 2 min/avg/max, the ratios, worst ratio gap, failures."""
+        s2 = self.sample(2)
+        gaps = np.array(list(self.ratio_gaps().values()), dtype=float)
+        row = {
+            "setting": self.setting.name,
+            "defensible": self.setting.defensible,
+            "theta_t": self.theta_t,
+            "s2_min": s2["theta_min"],
+            "s2_avg": s2["theta_avg"],
+            "s2_max": s2["theta_max"],
+        }
+        for _, r in self.theta.iterrows():
+            k = int(r["sample"])
+            row[f"theta_a[{k}]"] = r["theta_avg"]
+        for _, r in self.theta.iterrows():
+            k = int(r["sample"])
+            row[f"ratio_min[{k}]"] = r["ratio_min"]
+            row[f"ratio_max[{k}]"] = r["ratio_max"]
+        finite = gaps[np.isfinite(gaps)]
+        row["max_ratio_gap"] = float(np.max(np.abs(finite))) if finite.size else np.nan
+        row["n_failed"] = len(self.failures)
+        row["failures"] = "; ".join(
+            f"{f['case']} E={f['E_gel']:g}: {f['reason']}" for f in self.failures
+        )
+        row["seconds"] = self.seconds
+        row["params"] = json.dumps(dict(self.setting.params))
+        row["path"] = self.setting.path
+        row["note"] = self.setting.note
+        return row
+
+    def to_frame(self) -> pd.DataFrame:
+        """The per-sample angles and ratios."""
+        return self.theta.copy()
+
+
 def theta_a_table(theta_t: float, model_a: np.ndarray) -> pd.DataFrame:
     """Manufacturing error of each reading of the theta_a list (paper's and foldq's theta_t)."""
     rows = []
@@ -140,47 +216,52 @@ def theta_a_table(theta_t: float, model_a: np.ndarray) -> pd.DataFrame:
 H_PDMS_PRINTED = round(float(np.mean([h[1] for h in SAMPLES])), 3)
 
 
-def sweeps_table(n: int) -> pd.DataFrame:
-    """Fold angle (defaults) vs gel thickness (at the target h_pdms, kind ``h_gel``, and at
-    the printed samples' mean h_pdms, kind ``h_gel@printed``) and vs PDMS thickness (target
-    h_gel)."""
-    fm = FoldModel(warm=None)
-    rows = []
+def sweep_grid(n: int) -> list[tuple[str, tuple[float, float]]]:
+    """``(kind, (h_gel, h_pdms))`` of the thickness sweeps (defaults): angle vs h_gel at the
+    target h_pdms (kind ``h_gel``) and at the printed samples' mean h_pdms
+    (``h_gel@printed``), and vs PDMS thickness at the target h_gel (``h_pdms``)."""
     g = np.linspace(0.45, 1.0, n)
     grid = {"h_gel": [(v, TARGET[1]) for v in g],
             "h_pdms": [(TARGET[0], v) for v in np.linspace(0.3, 0.6, n)],
             "h_gel@printed": [(v, H_PDMS_PRINTED) for v in g]}
-    for kind, points in grid.items():
-        for h in points:
-            try:
-                th = fm.angle(h_gel=h[0], h_pdms=h[1])
-            except FoldSolveError:
-                th = np.nan
-            rows.append({"kind": kind, "h_gel": h[0], "h_pdms": h[1], "theta": th})
-    return pd.DataFrame(rows)
+    return [(kind, h) for kind, points in grid.items() for h in points]
 
 
-def solid3d_row(label: str, nz: int, z_ratio: float) -> dict:
-    """One 3D solve (defaults, contact on) beside the 2D plane-strain and GPS angles."""
+def sweeps_frame(grid: list, angles: list[float]) -> pd.DataFrame:
+    """The sweep table ``kind, h_gel, h_pdms, theta`` (NaN where the solve failed)."""
+    return pd.DataFrame([{"kind": kind, "h_gel": h[0], "h_pdms": h[1], "theta": th}
+                         for (kind, h), th in zip(grid, angles, strict=True)])
+
+
+def solid3d_solve(label: str, nz: int, z_ratio: float) -> dict:
+    """One 3D solve (defaults, contact on) of ``label`` (``"target"`` or ``"sample 2"``)."""
     from foldq.model.solid3d import solve_fold_3d
 
-    h = TARGET if label == "target" else SAMPLES[1]
-    fm = FoldModel(warm=None)
-    kw = {"h_gel": h[0], "h_pdms": h[1]}
-    row = {"case": label, "plane_strain": fm.angle(**kw),
-           "generalized_plane_strain": fm.angle(generalized_plane_strain=True, **kw),
-           "n_z": nz, "z_ratio": z_ratio}
+    h = solid3d_thickness(label)
     t0 = time.perf_counter()
     try:
-        r3 = solve_fold_3d(n_z=nz, z_ratio=z_ratio, **kw)
-        row.update(solid3d=r3.angle_deg, solid3d_mid=r3.angle_mid_deg,
+        r3 = solve_fold_3d(n_z=nz, z_ratio=z_ratio, h_gel=h[0], h_pdms=h[1])
+        row = dict(solid3d=r3.angle_deg, solid3d_mid=r3.angle_mid_deg,
                    solid3d_edge=r3.angle_edge_deg, max_penetration=r3.max_penetration,
                    ndof_3d=r3.ndof, failure="")
     except FoldSolveError as err:
-        row.update(solid3d=np.nan, solid3d_mid=np.nan, solid3d_edge=np.nan,
+        row = dict(solid3d=np.nan, solid3d_mid=np.nan, solid3d_edge=np.nan,
                    max_penetration=np.nan, ndof_3d=np.nan, failure=str(err))
     row["seconds_3d"] = time.perf_counter() - t0
     return row
+
+
+def solid3d_thickness(label: str) -> tuple[float, float]:
+    """(h_gel, h_pdms) of a 3D case."""
+    return TARGET if label == "target" else SAMPLES[1]
+
+
+def solid3d_row(label: str, nz: int, z_ratio: float, plane_strain: float,
+                generalized_plane_strain: float, solved: dict) -> dict:
+    """The 3D row: the 2D plane-strain and GPS angles beside the 3D solve ``solved``."""
+    return {"case": label, "plane_strain": plane_strain,
+            "generalized_plane_strain": generalized_plane_strain, "n_z": nz,
+            "z_ratio": z_ratio, **solved}
 
 
 def _row(quantity, paper, foldq):

@@ -32,16 +32,19 @@ class StudyProgress:
         Expected model evaluations (an upper bound when a stage may stop early).
     enabled : bool
         False: no bar, no lines (``--quiet``).
+    position : int
+        Terminal line of the bar (1 for a study running beside another one's bar).
     """
 
-    def __init__(self, name: str, total: int, enabled: bool = True):
+    def __init__(self, name: str, total: int, enabled: bool = True, position: int = 0):
         self.name, self.enabled = name, enabled
         self.total = int(total)
         self._done = 0
         self._stage_done = 0
         self.lines: list[str] = []
         self._bar = tqdm(total=self.total, desc=name, unit="run", disable=not enabled,
-                         file=sys.stderr, leave=False, dynamic_ncols=True)
+                         file=sys.stderr, leave=False, dynamic_ncols=True,
+                         position=position)
 
     def update(self, n: int = 1) -> None:
         """Advance by ``n`` computed evaluations (called by :func:`uq.evaluate`)."""
@@ -81,6 +84,16 @@ class StudyProgress:
         self.lines.append(line)
         if self.enabled:
             self._bar.write(line, file=sys.stderr)
+
+    def grow(self, n: int) -> None:
+        """Add ``n`` evaluations to the total (work queued as a study goes on)."""
+        self.total += int(n)
+        self._bar.total = self.total
+        self._bar.refresh()
+
+    def label(self, text: str) -> None:
+        """Show ``text`` as the bar's current stage (outside a :meth:`stage` block)."""
+        self._bar.set_description_str(f"{self.name}: {text}")
 
     def note(self, text: str) -> None:
         """One line on stderr (e.g. "reused from the cache")."""

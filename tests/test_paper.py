@@ -4,13 +4,18 @@ from __future__ import annotations
 
 import math
 import warnings
+from dataclasses import replace
 
 import numpy as np
+import pandas as pd
 import pytest
 from foldq.model import DEFAULT_HINGE_WIDTH, FoldModel
 from foldq.model.path import CoolingPath, PathModel
+from foldq.studies import paper_solves
 from foldq.studies.calibrate import CalibrationConfig
+from foldq.studies.data import SAMPLES
 from foldq.studies.paper import (
+    CLOSEST_FALLBACK,
     PAPER,
     THETA_A,
     PaperConfig,
@@ -22,11 +27,68 @@ from foldq.studies.paper import (
 )
 
 
+def _counted_run(cfg: PaperConfig) -> tuple[PaperResult, list]:
+    """``run(cfg)`` recording every ``(point, full)`` solved."""
+    calls: list = []
+    real = paper_solves.solve_point
+
+    def counting(point, full=False):
+        calls.append((point, full))
+        return real(point, full)
+
+    with pytest.MonkeyPatch.context() as mp, warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mp.setattr(paper_solves, "solve_point", counting)
+        return run(cfg), calls
+
+
 @pytest.fixture(scope="module")
-def smoke() -> PaperResult:
+def smoke_run(tmp_path_factory) -> tuple[PaperResult, list, object]:
+    store = tmp_path_factory.mktemp("paper-store") / "runs.sqlite"
+    res, calls = _counted_run(replace(PaperConfig.smoke_size(), store=store))
+    return res, calls, store
+
+
+@pytest.fixture(scope="module")
+def smoke(smoke_run) -> PaperResult:
+    return smoke_run[0]
+
+
+def test_each_point_solved_once(smoke_run):
+    """Settings, calibrations and figures share points: none is solved twice in a run."""
+    res, calls, _ = smoke_run
+    plain = [p for p, full in calls if not full]
+    assert len(plain) == len(set(plain)) > 30
+    # the deformed-shape solves (full solutions) also give the tables their angles
+    full = {p for p, f in calls if f}
+    assert len(full) == 2 and not full & set(plain)
+    assert res.provenance["solves"]["computed"] == len(set(plain) | full)
+    assert res.provenance["timing_kind"] == "cold"
+
+
+def test_shared_solves_equal_direct_solves(smoke):
+    """A looked-up angle is the number a direct from-rest solve of that setting gives."""
+    e = smoke.effects.set_index("setting")
+    h = {"h_gel": SAMPLES[1][0], "h_pdms": SAMPLES[1][1]}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        return run(PaperConfig.smoke_size())
+        closest = FoldModel(warm=None).angle(E_gel=33.0, **dict(CLOSEST_FALLBACK), **h)
+        path = PathModel().angle(CoolingPath(E_gel_hot=418.0, n_steps=6), E_gel=33.0, **h)
+    assert e.loc["closest: 2-parameter groove calibration", "s2_max"] == closest
+    assert e.loc["path (45 C E covary 230/324/418)", "s2_max"] == path
+    assert smoke.deformed["sample 2"].angle_deg == e.loc["defaults", "s2_avg"]
+
+
+def test_warm_rerun_from_the_store_solves_nothing(smoke_run):
+    res, _, store = smoke_run
+    warm, calls = _counted_run(replace(PaperConfig.smoke_size(), store=store))
+    assert warm.provenance["solves"]["computed"] == 0
+    assert warm.provenance["timing_kind"] == "warm"
+    assert all(full for _, full in calls) and len(calls) == 2  # the deformed shapes only
+    # the same numbers, failures and (stored, cold) solve times
+    pd.testing.assert_frame_equal(warm.effects, res.effects)
+    pd.testing.assert_frame_equal(warm.failures, res.failures)
+    assert warm.calibration_hinge.values == res.calibration_hinge.values
 
 
 def test_readings(smoke):

@@ -41,8 +41,8 @@ log = logging.getLogger(__name__)
 #: Source files (relative to the checkout) whose content enters each section's key, beside
 #: the model identity.
 STUDY_SOURCES = {
-    "paper": ("studies/paper.py", "studies/paper_tables.py", "studies/calibrate.py",
-              "studies/data.py"),
+    "paper": ("studies/paper.py", "studies/paper_settings.py", "studies/paper_solves.py",
+              "studies/paper_tables.py", "studies/calibrate.py", "studies/data.py"),
     "discrepancy": ("studies/discrepancy.py", "studies/measured.py", "studies/mechanism_fe.py",
                     "studies/data.py", "uq/*.py", "uq/*/*.py"),
     "bench": ("studies/bench_model.py",),

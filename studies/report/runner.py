@@ -50,7 +50,10 @@ TIMING_FILE = "report_timing.json"
 def paper_config(cfg: ReportConfig):
     from ..paper import PaperConfig
 
-    return PaperConfig.smoke_size() if cfg.smoke else PaperConfig()
+    base = PaperConfig.smoke_size() if cfg.smoke else PaperConfig()
+    # its 2D solves in the run store (a rerun after a code change of the study is nearly
+    # free); its bar on the second line, under the UQ study's
+    return replace(base, store=cfg.store, progress=not cfg.quiet and not cfg.smoke)
 
 
 def uq_config(cfg: ReportConfig):
@@ -78,14 +81,16 @@ def bench_config(cfg: ReportConfig):
         BenchConfig(repeats=5, out=None)
 
 
-def _run_paper(paper_cfg):
-    """The paper study (module level: runs in a worker process; errors come back picklable)."""
+def _run_paper(paper_cfg, position: int = 0):
+    """The paper study (module level: runs in a worker process; errors come back picklable).
+
+    ``position``: line of its progress bar (1 beside the UQ study's bar)."""
     from .. import paper
 
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # NaN ratios of failed solves
-            return paper.run(paper_cfg)
+            return paper.run(paper_cfg, progress_position=position)
     except Exception as err:  # FoldSolveError's constructor does not unpickle
         raise RuntimeError(f"{type(err).__name__}: {err}") from None
 
@@ -223,7 +228,7 @@ def run(config: ReportConfig | None = None) -> ReportResult:
             elif cfg.parallel:
                 r.say("paper: started in a worker process (a few minutes from cold)")
                 pool = cf.ProcessPoolExecutor(max_workers=1)
-                job = pool.submit(_run_paper, paper_config(cfg))
+                job = pool.submit(_run_paper, paper_config(cfg), 1)
             else:
                 _paper_finish(r, _run_paper(paper_config(cfg)), pkey, False, t_paper)
         except Exception as err:  # noqa: BLE001
