@@ -46,10 +46,10 @@ test-dask: $(STAMP)
 # model speed + the felupe peer check (felupe is a benchmark extra, not a runtime dependency)
 bench: $(STAMP)
 	$(PY) -m pip install -q "felupe==11.3.0"
-	$(PY) -m foldq.studies.bench_model
-	$(PY) -m foldq.studies.bench_felupe
-	$(PY) -m foldq.studies.bench_mesh
-	$(PY) -m foldq.studies.bench_limits
+	$(PY) -m foldq.studies.bench_model --out results
+	$(PY) -m foldq.studies.bench_felupe --out results
+	$(PY) -m foldq.studies.bench_mesh --out results
+	$(PY) -m foldq.studies.bench_limits --out results
 
 # the UQ study from an empty store and again warm (about 10 minutes)
 bench-uq: $(STAMP)
@@ -58,7 +58,7 @@ bench-uq: $(STAMP)
 # the UQ engine on analytic test functions (PCE runs to error, Saltelli CI coverage; a few
 # minutes); OpenTURNS is compared if installed, never a runtime dependency
 bench-uq-engine: $(STAMP)
-	$(PY) -m foldq.studies.bench_uq
+	$(PY) -m foldq.studies.bench_uq --out results
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check model uq studies tests

@@ -22,7 +22,8 @@ The hinge of :func:`model.solve_fold` is solved a second time with FElupe
   ``felupe.LinesearchPlugin``) converged to ``|R_free| <= rtol |R_free(u=0, lam=1)|``. Plain
   Newton without a line search diverges on this problem in a first step to 10 % load.
 
-Run ``python -m studies.bench_felupe`` to write ``results/bench_felupe.json``. FElupe is an
+Run ``python -m foldq.studies.bench_felupe [--out DIR]`` to write ``DIR/bench_felupe.json``
+(default ``./foldq-results``; ``make bench`` passes ``--out results``). FElupe is an
 optional benchmark dependency (``pip install foldq[bench]``).
 """
 
@@ -56,14 +57,11 @@ __all__ = [
     "FelupeSolve",
     "SwollenNeoHooke",
     "DEFAULT_CASES",
-    "RESULTS_PATH",
     "run",
     "solve_felupe",
 ]
 
 log = logging.getLogger(__name__)
-
-RESULTS_PATH = Path(__file__).resolve().parent.parent / "results" / "bench_felupe.json"
 
 _MATERIAL_KEYS = (
     "E_gel",
@@ -341,7 +339,7 @@ def run(config: BenchConfig | None = None) -> BenchResult:
     )
 
 
-def write(result: BenchResult, path: Path = RESULTS_PATH) -> Path:
+def write(result: BenchResult, path: Path) -> Path:
     """Write ``result.to_dict()`` as JSON to ``path``."""
     path.parent.mkdir(parents=True, exist_ok=True)
     io.write_json(path, result.to_dict())
@@ -349,8 +347,11 @@ def write(result: BenchResult, path: Path = RESULTS_PATH) -> Path:
 
 
 if __name__ == "__main__":
+    from .paths import main_out
+
+    path = main_out(__doc__.splitlines()[0], "bench_felupe.json")
     result = run()
-    out = write(result)
+    out = write(result, path)
     print(result.to_frame().to_string(index=False))
     print(f"max |diff| {result.max_difference_deg:.2e} deg (tolerance "
           f"{result.config.tolerance_deg} deg): {'PASS' if result.passed else 'FAIL'}; "

@@ -1,4 +1,5 @@
-"""Small-strain limit of the fold model: ``results/timoshenko_limit.json``.
+"""Small-strain limit of the fold model: ``timoshenko_limit.json`` (``--out DIR``, default
+``./foldq-results``; ``make bench`` writes ``results/``).
 
 A uniform gel-on-PDMS strip (``variant="bilayer"``) with a swelling strain of 1e-3 bends at the
 plane-strain Timoshenko curvature; this writes the FE and analytic curvatures and their
@@ -16,7 +17,6 @@ from foldq.model import FoldResult, model_version, solve_fold, timoshenko_curvat
 from . import io
 from .provenance import provenance
 
-RESULTS = Path(__file__).resolve().parent.parent / "results"
 EPS = 1e-3
 #: (h_gel mm, h_pdms mm, E_gel kPa); E_pdms is 2000 kPa.
 CASES = ((0.6, 0.4, 22.0), (0.3, 0.6, 200.0), (0.5, 0.5, 1000.0))
@@ -33,7 +33,7 @@ def fe_curvature(res: FoldResult, x_max: float = 6.0) -> float:
     return -2.0 * c2
 
 
-def run(out: Path | None = RESULTS / "timoshenko_limit.json") -> list[dict]:
+def run(out: Path | None = None) -> list[dict]:
     """FE vs Timoshenko curvature for :data:`CASES`; writes ``out`` if given."""
     rows = []
     for h_gel, h_pdms, E_gel in CASES:
@@ -53,6 +53,9 @@ def run(out: Path | None = RESULTS / "timoshenko_limit.json") -> list[dict]:
 
 
 if __name__ == "__main__":
+    from .paths import main_out
+
+    out = main_out(__doc__.splitlines()[0], "timoshenko_limit.json")
     logging.basicConfig(level=logging.INFO)
-    for r in run():
+    for r in run(out):
         print(r["h_gel"], r["h_pdms"], r["E_gel"], f"{100 * r['relative_difference']:+.2f} %")

@@ -1,4 +1,6 @@
-"""Mesh convergence of the fold angle at the paper's strain: ``results/mesh_convergence.json``.
+"""Mesh convergence of the fold angle at the paper's strain: ``mesh_convergence.json``
+(``python -m foldq.studies.bench_mesh --out DIR``, default ``./foldq-results``; ``make bench``
+writes ``results/``).
 
 For the target geometry and the five printed samples, the fold angle at ``refine`` = 1, 2, 3
 (each level subdivides the previous mesh by two in every direction), the difference of the
@@ -21,7 +23,6 @@ from .provenance import provenance
 
 log = logging.getLogger(__name__)
 
-RESULTS = Path(__file__).resolve().parent.parent / "results"
 GEOMETRIES = {"target": data.TARGET,
               **{f"sample {k}": h for k, h in enumerate(data.SAMPLES, start=1)}}
 
@@ -30,7 +31,7 @@ GEOMETRIES = {"target": data.TARGET,
 class MeshBenchConfig:
     levels: tuple = (1, 2, 3)
     tolerance_deg: float = 0.3
-    out: Path | None = RESULTS / "mesh_convergence.json"
+    out: Path | None = None  # JSON file written (``python -m``: ./foldq-results/...)
 
 
 def run(config: MeshBenchConfig | None = None) -> dict:
@@ -75,7 +76,10 @@ def run(config: MeshBenchConfig | None = None) -> dict:
 
 
 if __name__ == "__main__":
+    from .paths import main_out
+
+    out = main_out(__doc__.splitlines()[0], "mesh_convergence.json")
     logging.basicConfig(level=logging.INFO)
-    for row in run()["rows"]:
+    for row in run(MeshBenchConfig(out=out))["rows"]:
         print(row["geometry"], [None if x is None else round(x, 3) for x in row["angle_deg"]],
               row["default_minus_refine2_deg"], row["observed_rate"])

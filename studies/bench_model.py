@@ -1,4 +1,5 @@
-"""Speed benchmark of the fold model: writes ``results/bench_model.json``.
+"""Speed benchmark of the fold model: ``bench_model.json`` (``--out DIR``, default
+``./foldq-results``; ``make bench`` writes ``results/``).
 
 Measures, in one process on this machine:
 
@@ -30,16 +31,13 @@ from .provenance import provenance
 
 log = logging.getLogger(__name__)
 
-RESULTS = Path(__file__).resolve().parent.parent / "results"
-
-
 @dataclass(frozen=True)
 class BenchConfig:
     """Benchmark settings: ``repeats`` timed runs of each kind (median reported)."""
 
     repeats: int = 7
     warm_steps: int = 10
-    out: Path | None = RESULTS / "bench_model.json"
+    out: Path | None = None
 
 
 @dataclass(frozen=True)
@@ -128,7 +126,10 @@ def run(config: BenchConfig | None = None) -> BenchResult:
 
 
 if __name__ == "__main__":
+    from .paths import main_out
+
+    out = main_out(__doc__.splitlines()[0], "bench_model.json")
     logging.basicConfig(level=logging.INFO)
-    r = run()
+    r = run(BenchConfig(out=out))
     print(json.dumps({k: v for k, v in r.to_dict().items() if not k.startswith("times")},
                      indent=2))

@@ -1,4 +1,5 @@
-"""UQ-engine benchmark on analytic test functions: ``results/bench_uq.json``.
+"""UQ-engine benchmark on analytic test functions: ``bench_uq.json`` (``--out DIR``, default
+``./foldq-results``; ``make bench-uq-engine`` writes ``results/``).
 
 ``python -m foldq.studies.bench_uq`` (or ``make bench-uq-engine``) measures, with medians over
 seeds:
@@ -39,7 +40,6 @@ from .provenance import provenance
 
 log = logging.getLogger(__name__)
 
-RESULTS = Path(__file__).resolve().parent.parent / "results"
 G8_A = (0.0, 1.0, 4.5, 9.0, 99.0, 99.0, 99.0, 99.0)
 G6_OTHER_A = (0.0, 0.5, 1.0, 2.0, 4.0, 8.0)
 
@@ -284,15 +284,18 @@ def _openturns_version() -> str:
     return str(openturns.__version__)
 
 
-def write(result: dict[str, Any], out: Path = RESULTS / "bench_uq.json") -> Path:
+def write(result: dict[str, Any], out: Path) -> Path:
     """Write the result with provenance (never computes)."""
     io.write_json(out, {**result, "provenance": provenance(result["config"])})
     return out
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
+    from .paths import main_out
+
+    out = main_out(__doc__.splitlines()[0], "bench_uq.json", argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    path = write(run())
+    path = write(run(), out)
     log.info("wrote %s", path)
 
 

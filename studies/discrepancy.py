@@ -100,8 +100,6 @@ def __getattr__(name: str) -> Any:
         return getattr(discrepancy_bench, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
-ROOT = Path(__file__).resolve().parent.parent
-RESULTS = ROOT / "results" / "discrepancy"
 PAPER_DATA = Path(__file__).resolve().parent / "data" / "paper_samples.csv"
 
 #: Keywords of a sample passed to the model (besides thicknesses) when present as columns.
@@ -571,15 +569,20 @@ def _power_text(diag: disc.DiagnosisResult) -> str:
 if __name__ == "__main__":
     import argparse
 
+    from .paths import resolve
+
     ap = argparse.ArgumentParser(description="Discrepancy study of the fold model.")
     ap.add_argument("--bench", action="store_true",
-                    help="time a 24-sample synthetic study; write results/discrepancy/bench.json")
+                    help="time a 24-sample synthetic study; write <out>/bench.json")
+    ap.add_argument("--out", default="foldq-results/discrepancy",
+                    help="output folder (default ./foldq-results/discrepancy)")
     args = ap.parse_args()
+    out_dir = resolve(args.out)
     logging.basicConfig(level=logging.INFO)
     if args.bench:
         from foldq.studies.discrepancy_bench import bench
 
-        print(json.dumps(bench(), indent=2))
+        print(json.dumps(bench(out=out_dir / "bench.json"), indent=2))
     else:
-        r = run(DiscrepancyConfig(out=RESULTS, progress=True))
+        r = run(DiscrepancyConfig(out=out_dir, progress=True))
         print(summary_text(r))

@@ -21,7 +21,6 @@ from foldq.uq import discrepancy as disc
 
 from . import io
 from .discrepancy import (
-    RESULTS,
     DiscrepancyConfig,
     DiscrepancyResult,
     open_store,
@@ -151,7 +150,7 @@ def _cpu_seconds() -> float:
 
 def bench(n: int = 24, mechanism: str = "gel_modulus_scale", value: float = 1.3,
           noise_sd: float = 1.5, grid_points: int = 7, seed: int = 5,
-          out: str | PathLike[str] | None = RESULTS / "bench.json",
+          out: str | PathLike[str] | None = None,
           executor: Any = None) -> dict[str, Any]:
     """Time a full study on a synthetic campaign with one cause, from an empty store.
 

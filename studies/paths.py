@@ -17,7 +17,7 @@ import os
 from pathlib import Path
 
 __all__ = ["PACKAGE_DIR", "CONFIG_DIR", "DATA_DIR", "OUT_DIRNAME", "STORE_DIRNAME",
-           "resolve", "default_out", "default_store"]
+           "resolve", "default_out", "default_store", "main_out"]
 
 #: The installed ``foldq.studies`` folder (read-only data: bundled configs and CSVs).
 PACKAGE_DIR = Path(__file__).resolve().parent
@@ -42,6 +42,20 @@ def resolve(path: str | os.PathLike[str], base: Path | None = None) -> Path:
 def default_out(study: str) -> Path:
     """Default output folder of ``study``: ``./foldq-results/<study>`` (absolute)."""
     return resolve(Path(OUT_DIRNAME) / study)
+
+
+def main_out(description: str, filename: str, argv: list[str] | None = None) -> Path:
+    """The output file of a study module's ``__main__``: ``--out DIR`` (relative to the
+    working directory; default ``./foldq-results``) joined with ``filename``.
+
+    ``make bench`` passes ``--out results`` (the one place that writes the shipped results).
+    """
+    import argparse
+
+    ap = argparse.ArgumentParser(description=description)
+    ap.add_argument("--out", default=OUT_DIRNAME,
+                    help=f"output folder (default ./{OUT_DIRNAME}); writes {filename} there")
+    return resolve(ap.parse_args(argv).out) / filename
 
 
 def default_store() -> Path:
