@@ -507,8 +507,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--quiet", action="store_true", help="no progress bar, no stage lines")
     ap.add_argument("-v", "--verbose", action="store_true", help="log at INFO")
     a = ap.parse_args(argv)
-    logging.basicConfig(level=logging.INFO if a.verbose else logging.WARNING,
-                        format="%(asctime)s %(name)s %(message)s")
+    level = logging.INFO if a.verbose else logging.ERROR if a.quiet else logging.WARNING
+    logging.basicConfig(level=level, format="%(asctime)s %(name)s %(message)s")
     base = PaperConfig.smoke_size() if a.smoke else PaperConfig()
     cfg = replace(base, workers=a.workers, progress=not a.quiet,
                   store=None if a.store is None else resolve(a.store))

@@ -64,3 +64,27 @@ def test_make_bench_passes_out_results():
         for line in mk.splitlines():
             if f"foldq.studies.{module}" in line:
                 assert "--out results" in line, line
+
+
+def test_paper_main_stage_lines_by_default_and_quiet(tmp_path):
+    """The paper study shows its stages (calibrations, 3D, settings) unless --quiet."""
+    args = ["-m", "foldq.studies.paper", "--smoke", "--store", "runs.sqlite", "--out", "p"]
+    r = _run(args, tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "paper: hinge-width calibration: 8 evaluations" in r.stderr
+    assert re.search(r"paper: 4 settings, \d+ solves computed, 0 from the run store", r.stderr)
+    assert (tmp_path / "p" / "effects.csv").is_file()
+    q = _run([*args, "--quiet"], tmp_path)  # warm: every point from the store
+    assert q.returncode == 0, q.stderr[-2000:]
+    assert q.stdout == "" and q.stderr == ""
+
+
+def test_report_gives_the_paper_study_its_progress(tmp_path):
+    from dataclasses import replace
+
+    from foldq.studies.report import ReportConfig, runner
+
+    cfg = ReportConfig(results=tmp_path, store=tmp_path / "s.sqlite")
+    assert runner.paper_config(cfg).progress
+    assert runner.paper_config(cfg).store == cfg.store
+    assert not runner.paper_config(replace(cfg, quiet=True)).progress
