@@ -403,11 +403,20 @@ def fit_pce_by_loo(prob: uq.Problem, cfg: UQFoldConfig, common: dict,
     rng = np.random.default_rng(cfg.seed + 2)
     design = uq.make_design(prob, cfg.pce_runs, design="sobol", seed=rng)
     ev = uq.evaluate(f or fold, design, **common)
-    fits = [uq.fit_pce(prob, ev, max_order=cfg.pce_max_order, cross_truncation=q,
-                       seed=cfg.seed + 2) for q in cfg.pce_truncations]
-    for q, f in zip(cfg.pce_truncations, fits, strict=True):
-        log.info("PCE q=%g: order %d, LOO error %.4f", q, f.order, f.loo)
-    return min(fits, key=lambda f: f.loo)
+    fits, held = [], []
+    for q in cfg.pce_truncations:  # warnings of each fit held: only the kept fit's are shown
+        with uq.hold_warnings() as h:
+            fits.append(uq.fit_pce(prob, ev, max_order=cfg.pce_max_order, cross_truncation=q,
+                                   seed=cfg.seed + 2))
+        held.append(h)
+    for q, fit in zip(cfg.pce_truncations, fits, strict=True):
+        log.info("PCE q=%g: order %d, LOO error %.4f", q, fit.order, fit.loo)
+    best = min(range(len(fits)), key=lambda i: fits[i].loo)
+    others = sum(bool(h) for i, h in enumerate(held) if i != best)
+    held[best].emit(f"kept truncation q={cfg.pce_truncations[best]:g} of "
+                    f"{len(fits)} tried" + (f"; {others} other(s) warned too" if others else ""),
+                    always=True)
+    return fits[best]
 
 
 def run(config: UQFoldConfig | None = None) -> UQFoldResult:
@@ -432,7 +441,8 @@ def run(config: UQFoldConfig | None = None) -> UQFoldResult:
     bar = StudyProgress("uq_fold", cfg.planned_runs(), enabled=cfg.progress)
     common = {"store": store, "executor": cfg.executor, "progress": bar, "model_id": fid}
     try:
-        with bar.stage(f"Monte Carlo {cfg.n_mc} runs", cfg.n_mc) as st:
+        with bar.stage(f"Monte Carlo {cfg.n_mc} runs", cfg.n_mc) as st, \
+                uq.summarised_warnings(f"Monte Carlo {cfg.n_mc} runs"):
             mc_eval = uq.evaluate(f, uq.make_design(prob, cfg.n_mc, design="random",
                                                        seed=cfg.seed), **common)
             st.update(from_store=mc_eval.n - mc_eval.n_computed, failed=mc_eval.n_failed)
@@ -445,12 +455,13 @@ def run(config: UQFoldConfig | None = None) -> UQFoldResult:
             if set(dependence.THICKNESSES) <= set(prob.names) else None
         n_sal = max(cfg.saltelli_max_n, cfg.saltelli_n) * (prob.dimension + 2)
         label = f"Saltelli N={cfg.saltelli_n}..{max(cfg.saltelli_max_n, cfg.saltelli_n)}"
-        with bar.stage(label, n_sal) as st:
+        with bar.stage(label, n_sal) as st, uq.summarised_warnings(label):
             sal = uq.sobol(f, prob, n_start=cfg.saltelli_n, tol=cfg.saltelli_tol,
                            max_evals=n_sal, seed=cfg.seed + 1, **common)
             st.update(runs=int(sal.n_evals), failed=int(sal.n_failed))
         n_band = len(cfg.band_values) * cfg.band_n
-        with bar.stage(f"band {len(cfg.band_values)} x {cfg.band_n} runs", n_band) as st:
+        with bar.stage(f"band {len(cfg.band_values)} x {cfg.band_n} runs", n_band) as st, \
+                uq.summarised_warnings("band"):
             bd = uq.band(fold_with_scatter, band_problem(cfg.inputs), "h_gel_target",
                          cfg.band_values, n=cfg.band_n, seed=cfg.seed + 3, store=store,
                          executor=cfg.executor, progress=bar, model_id=mid + ":scatter")

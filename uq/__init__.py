@@ -72,6 +72,7 @@ from .sampling import (
 )
 from .shapley import GroupedSobolResult, ShapleyResult, grouped_sobol, shapley_effects
 from .sobol import SobolResult, analyze_sobol, sobol
+from .stagewarnings import HeldWarnings, hold_warnings, summarised_warnings
 from .store import (
     MemoryStore,
     Record,
@@ -125,6 +126,9 @@ __all__ = [
     "SobolResult",
     "analyze_sobol",
     "sobol",
+    "HeldWarnings",
+    "hold_warnings",
+    "summarised_warnings",
     "MemoryStore",
     "Record",
     "RunStore",
