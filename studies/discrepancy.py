@@ -211,8 +211,8 @@ class DiscrepancyResult:
     seconds : dict
         Wall time (s) of the baseline FE, the surrogate grids, the fits, the check, in total.
     fe_solves : dict
-        FE solves implied by the study (baseline, grids, check) and how many this call
-        computed (the rest came from the store).
+        FE solves of the study (baseline, grids, check), how many this call computed (the rest
+        from the store: ``timing_kind`` cold / warm / partial) and ``seconds_as_computed``.
     """
 
     config: DiscrepancyConfig
@@ -339,7 +339,8 @@ def _check_budget(cfg: DiscrepancyConfig, rows: int, what: str) -> None:
 
 def _baseline(df: pd.DataFrame, cfg: DiscrepancyConfig, samples: list[dict],
               common: dict) -> tuple[np.ndarray, ...]:
-    """Baseline angles, material sd, predictive sd, noise sd (or None) and solves computed."""
+    """Baseline angles, material sd, predictive sd, noise sd (or None), solves computed and
+    their FE seconds as first computed (from the store for stored rows)."""
     ids = [str(s) for s in df["sample"]]
     n = len(samples)
     ev = uq.evaluate(baseline_sensitivity, samples, model_id=model_store_id() + ":baseline",
@@ -362,12 +363,13 @@ def _baseline(df: pd.DataFrame, cfg: DiscrepancyConfig, samples: list[dict],
         noise = None if cfg.angle_sd is None else np.full(n, float(cfg.angle_sd))
     noise_for_band = noise if noise is not None else np.full(n, 1.5)
     pred_sd = np.sqrt(mat_sd**2 + noise_for_band**2)
-    return sens[:, 0], mat_sd, pred_sd, noise, ev.n_computed
+    return sens[:, 0], mat_sd, pred_sd, noise, (ev.n_computed, ev.seconds)
 
 
 def _candidates(cfg: DiscrepancyConfig, samples: list[dict], ids: list[str], common: dict,
                 ) -> tuple[dict[str, MechanismGrid], list[disc.Candidate], int]:
-    """FE grids of every mechanism, their spline candidates and the grids computed."""
+    """FE grids of every mechanism, their spline candidates, the grids computed and their FE
+    seconds as first computed."""
     n = len(samples)
     tasks = [{"name": name, "values": grid_values(name, cfg.grid_points), **s}
              for name in cfg.mechanisms for s in samples]
@@ -392,7 +394,7 @@ def _candidates(cfg: DiscrepancyConfig, samples: list[dict], ids: list[str], com
             cands.append(cand)
     if not cands:
         raise RuntimeError(f"no candidate left: {({k: g.dropped for k, g in grids.items()})}")
-    return grids, cands, evg.n_computed
+    return grids, cands, (evg.n_computed, evg.seconds)
 
 
 def run(config: DiscrepancyConfig | None = None) -> DiscrepancyResult:
@@ -428,10 +430,10 @@ def run(config: DiscrepancyConfig | None = None) -> DiscrepancyResult:
     ids = [str(s) for s in df["sample"]]
     n = len(samples)
     common = {"executor": cfg.executor, "store": open_store(cfg.store), "progress": cfg.progress}
-    pred, mat_sd, pred_sd, noise, n_base = _baseline(df, cfg, samples, common)
+    pred, mat_sd, pred_sd, noise, (n_base, s_base) = _baseline(df, cfg, samples, common)
     t_base = time.perf_counter() - t0
     t1 = time.perf_counter()
-    grids, cands, n_grid = _candidates(cfg, samples, ids, common)
+    grids, cands, (n_grid, s_grid) = _candidates(cfg, samples, ids, common)
     t_grid = time.perf_counter() - t1
     cov = disc.covariate_frame(df, measured.NON_COVARIATES)
     cov = cov.assign(h_ratio=df["h_gel"].to_numpy() / df["h_pdms"].to_numpy(),
@@ -446,7 +448,8 @@ def run(config: DiscrepancyConfig | None = None) -> DiscrepancyResult:
     diag = with_power(diag, cands, study_noise_sd(df, cfg.angle_sd))
     t_fit = time.perf_counter() - t2
     t3 = time.perf_counter()
-    check, n_check_computed = _surrogate_check(diag, cands, samples, cfg.n_check, common)
+    check, (n_check_computed, s_check) = _surrogate_check(diag, cands, samples, cfg.n_check,
+                                                          common)
     t_check = time.perf_counter() - t3
     per = 1 + 2 * len(MATERIAL_SD)
     fe = {
@@ -457,6 +460,10 @@ def run(config: DiscrepancyConfig | None = None) -> DiscrepancyResult:
                      "check": n_check_computed},
     }
     fe["total"] = fe["baseline"] + fe["grids"] + fe["check"]
+    fe["seconds_as_computed"] = {"baseline": s_base, "grids": s_grid, "check": s_check}
+    n_done = sum(fe["computed"].values())  # cold: all computed, warm: all from the store
+    fe["timing_kind"] = ("warm" if n_done == 0 else "cold" if n_done == fe["total"]
+                         else "partial")
     res = DiscrepancyResult(
         cfg, df, diag, grids, tuple(cands), check,
         {"baseline_fe": t_base, "surrogate_grids_fe": t_grid, "fits": t_fit,
@@ -475,7 +482,7 @@ def _surrogate_check(diag: disc.DiagnosisResult, cands: Sequence[disc.Candidate]
                      samples: list[dict], n_check: int, common: dict) -> tuple[dict, int]:
     """FE vs spline at the best candidate's fitted value for ``n_check`` samples (deg)."""
     if n_check <= 0 or not diag.candidates:
-        return {}, 0
+        return {}, (0, 0.0)
     best = diag.candidates[0]
     name = best.name
     value = float(best.estimate[0])
@@ -488,7 +495,7 @@ def _surrogate_check(diag: disc.DiagnosisResult, cands: Sequence[disc.Candidate]
     finite = [abs(e) for e in errs if math.isfinite(e)]
     return ({"candidate": name, "value": value, "samples": [int(i) for i in idx],
              "fe_minus_spline_deg": errs, "n_failed": int(ev.n_failed),
-             "max_abs_deg": max(finite) if finite else None}, int(ev.n_computed))
+             "max_abs_deg": max(finite) if finite else None}, (int(ev.n_computed), ev.seconds))
 
 
 def write(res: DiscrepancyResult, out: str | PathLike[str]) -> None:
@@ -508,6 +515,11 @@ def write(res: DiscrepancyResult, out: str | PathLike[str]) -> None:
     diag = res.diagnosis
     d = res.to_dict()
     d["provenance"] = provenance(res.config.to_dict(), seed=res.config.seed)
+    # this run's wall times under its kind; the other kinds' kept from the previous summary
+    kind = res.fe_solves.get("timing_kind")
+    d["seconds"] = io.kept_timings(out / "summary.json", None if kind == "partial" else kind,
+                                   {**d["seconds"], "created": d["provenance"]["created"]},
+                                   key="seconds")
     # every file atomic, inside out/, CSV cells escaped (studies.io)
     io.write_json(out / "summary.json", d, root=out)
     io.write_text(out / "summary.txt", summary_text(res) + "\n", root=out)

@@ -33,6 +33,7 @@ import pandas as pd
 
 __all__ = [
     "OutputError",
+    "kept_timings",
     "jsonable",
     "dumps_json",
     "write_bytes",
@@ -164,6 +165,25 @@ def write_json(path: str | os.PathLike[str], obj: Any, root: str | os.PathLike[s
                = None, indent: int | None = 2) -> Path:
     """:func:`write_bytes` of :func:`dumps_json` ``(obj)``."""
     return write_text(path, dumps_json(obj, indent), root)
+
+
+def kept_timings(path: str | os.PathLike[str], kind: str | None, entry: dict,
+                 key: str = "timings") -> dict:
+    """The ``key`` block (``{"cold": ..., "warm": ..., "partial": ...}``) of the JSON file
+    ``path`` (the summary about to be replaced) with ``entry`` as this run's ``kind``.
+
+    A warm run (nothing computed: everything from the run store or cache) never replaces
+    the timing of a cold run (everything computed), and the other way round, as in
+    ``results/report_timing.json``; ``kind`` None is recorded as ``"partial"``.
+    """
+    try:
+        old = json.loads(Path(path).read_text()).get(key) or {}
+    except (OSError, ValueError, AttributeError):
+        old = {}
+    kept = {k: v for k, v in old.items() if k in ("cold", "warm", "partial")} \
+        if isinstance(old, dict) else {}
+    kept[kind or "partial"] = entry
+    return kept
 
 
 def _is_number(text: str) -> bool:

@@ -427,7 +427,7 @@ def run(config: PaperConfig | None = None, *, progress_position: int = 0) -> Pap
         "theta_a_reading": {"name": THETA_A_READING, "values": list(THETA_A)},
         "seconds": timings,
         "solves": stats,
-        "timing_kind": "warm" if stats["computed"] == 0 else "cold",
+        "timing_kind": "warm" if stats["computed"] == 0 else "cold" if not stored else "partial",
     })
     return PaperResult(
         summary=summary, readings=readings, free_swelling=free, table2=th,
@@ -481,7 +481,12 @@ def write(result: PaperResult, out_dir: Path | None = None, figures: bool = True
     for name, df in result.tables().items():  # atomic, inside out/, cells escaped (studies.io)
         text = io.escape_frame(df).to_csv(index=False, float_format="%.6g")
         io.write_text(out / f"{name}.csv", f"# provenance: {prov}\n{text}", root=out)
-    io.write_json(out / "summary.json", result.to_dict(), root=out, indent=1)
+    d = result.to_dict()
+    kind = result.provenance.get("timing_kind")  # the other kinds kept from the last summary
+    d["timings"] = io.kept_timings(out / "summary.json", None if kind == "partial" else kind, {
+        "seconds": result.provenance.get("seconds"), "solves": result.provenance.get("solves"),
+        "created": result.provenance.get("created")})
+    io.write_json(out / "summary.json", d, root=out, indent=1)
     if figures:
         plot_thickness(result, out / "fold_vs_thickness.png")
         if result.deformed:

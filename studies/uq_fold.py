@@ -513,6 +513,7 @@ def write(res: UQFoldResult, out: Path, figures: bool = True) -> Path:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     summ = {**res.summary(), **res.timing(), "provenance": res.provenance}
+    summ.update(kept_wall_times(out / "summary.json", res))
     io.write_csv(res.indices_frame(), out / "sobol.csv", root=out, index=False)
     io.write_csv(res.inputs_frame(), out / "inputs.csv", root=out, index=False)
     io.write_csv(res.band.to_frame().reset_index(), out / "band.csv", root=out, index=False)
@@ -531,6 +532,26 @@ def write(res: UQFoldResult, out: Path, figures: bool = True) -> Path:
         plot_band(res.band, out / "band.png")
         plot_mc_hist(res, out / "mc_hist.png")
     return out
+
+
+def kept_wall_times(path: Path, res: UQFoldResult) -> dict:
+    """``timings`` (``{"cold": ..., "warm": ...}``) and ``wall_s_cold`` / ``wall_s_warm``:
+    this run under its kind, the other kind kept from the summary at ``path`` (a warm run
+    never blanks the cold wall time)."""
+    from . import io
+
+    try:
+        old = json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        old = {}
+    legacy = {k: {"wall_s": old[f"wall_s_{k}"]} for k in ("cold", "warm")
+              if isinstance(old, dict) and old.get(f"wall_s_{k}") is not None}
+    entry = {"wall_s": res.wall_s, "stages": list(res.stages),
+             "created": res.provenance.get("created")}
+    kept = {**legacy, **io.kept_timings(path, res.timing_kind, entry)}
+    return {"timings": kept,
+            "wall_s_cold": (kept.get("cold") or {}).get("wall_s"),
+            "wall_s_warm": (kept.get("warm") or {}).get("wall_s")}
 
 
 def bench(config: UQFoldConfig | None = None) -> dict:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import warnings
 from dataclasses import replace
@@ -79,7 +80,7 @@ def test_shared_solves_equal_direct_solves(smoke):
     assert smoke.deformed["sample 2"].angle_deg == e.loc["defaults", "s2_avg"]
 
 
-def test_warm_rerun_from_the_store_solves_nothing(smoke_run):
+def test_warm_rerun_from_the_store_solves_nothing(smoke_run, tmp_path):
     res, _, store = smoke_run
     warm, calls = _counted_run(replace(PaperConfig.smoke_size(), store=store))
     assert warm.provenance["solves"]["computed"] == 0
@@ -89,6 +90,12 @@ def test_warm_rerun_from_the_store_solves_nothing(smoke_run):
     pd.testing.assert_frame_equal(warm.effects, res.effects)
     pd.testing.assert_frame_equal(warm.failures, res.failures)
     assert warm.calibration_hinge.values == res.calibration_hinge.values
+    # the warm summary keeps the cold run's timings beside its own
+    write(res, tmp_path, figures=False)
+    write(warm, tmp_path, figures=False)
+    t = json.loads((tmp_path / "summary.json").read_text())["timings"]
+    assert set(t) == {"cold", "warm"} and t["cold"]["solves"]["computed"] > 30
+    assert t["warm"]["solves"]["computed"] == 0
 
 
 def test_readings(smoke):

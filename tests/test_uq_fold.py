@@ -71,7 +71,7 @@ def test_angles_are_physical_and_match_the_model(smoke_run):
     assert uq_fold.fold(**params) == pytest.approx(y[0], abs=1e-9)
 
 
-def test_rerun_from_store_computes_nothing_and_write_does_not_merge(smoke_run):
+def test_rerun_from_store_computes_nothing_and_keeps_the_cold_time(smoke_run):
     cfg, res, out = smoke_run
     again = uq_fold.run(cfg)
     assert again.store_stats["n_ok"] == res.store_stats["n_ok"]
@@ -79,11 +79,12 @@ def test_rerun_from_store_computes_nothing_and_write_does_not_merge(smoke_run):
     assert again.timing_kind == "warm"
     np.testing.assert_array_equal(again.mc_eval.outputs, res.mc_eval.outputs)
     np.testing.assert_array_equal(again.pce.S1, res.pce.S1)
-    # the warm summary says what this run was; it does not carry the earlier cold time
+    # the warm summary says what this run was and keeps (only) the earlier cold time apart
     (out / "summary.json").write_text(json.dumps({"wall_s_cold": 123.0, "junk": 1}))
     uq_fold.write(again, out, figures=False)
     summ = json.loads((out / "summary.json").read_text())
-    assert "junk" not in summ and summ["wall_s_cold"] is None
+    assert "junk" not in summ and summ["wall_s_cold"] == 123.0
+    assert summ["timing"]["kind"] == "warm" and summ["timings"]["cold"]["wall_s"] == 123.0
     assert summ["wall_s_warm"] == pytest.approx(again.wall_s)
 
 

@@ -90,6 +90,9 @@ class Evaluation:
         Number of rows answered by records already in the store.
     params : tuple of dict
         The full keyword arguments of every row (fixed parameters included).
+    durations : tuple of float
+        Seconds of each row's model call as first computed (for rows answered by the store,
+        the duration stored with the record): the cost of a cold run, also on a warm one.
     """
 
     inputs: np.ndarray
@@ -102,6 +105,7 @@ class Evaluation:
     n_computed: int
     n_from_store: int
     params: tuple[dict[str, Any], ...] = ()
+    durations: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("inputs", "outputs", "failed"):
@@ -118,6 +122,11 @@ class Evaluation:
     def n_failed(self) -> int:
         """Number of failed evaluations."""
         return int(self.failed.sum())
+
+    @property
+    def seconds(self) -> float:
+        """Sum of :attr:`durations`: model time of the rows as first computed (s)."""
+        return float(sum(self.durations))
 
     @property
     def n_ok(self) -> int:
@@ -160,6 +169,7 @@ class Evaluation:
             n_computed=self.n_computed + other.n_computed,
             n_from_store=self.n_from_store + other.n_from_store,
             params=self.params + other.params,
+            durations=self.durations + other.durations,
         )
 
     def errors(self) -> pd.Series:
@@ -195,6 +205,7 @@ class Evaluation:
             "n_failed": self.n_failed,
             "n_computed": self.n_computed,
             "n_from_store": self.n_from_store,
+            "seconds": self.seconds,
         }
 
 
@@ -360,7 +371,8 @@ def evaluate(
     if store is not None:
         for i, rec in enumerate(store.get_many(mid, params)):
             if rec is not None and (rec.ok or not retry_failed):
-                outcomes[i] = (rec.ok, rec.output, rec.error_type, rec.error_message, 0.0, False)
+                outcomes[i] = (rec.ok, rec.output, rec.error_type, rec.error_message,
+                               float(rec.duration), False)
                 n_from_store += 1
 
     # rows still to compute; with a store, identical points are computed once
@@ -398,6 +410,7 @@ def _assemble(
     failed = np.zeros(n, dtype=bool)
     etypes: list[str | None] = []
     emsgs: list[str | None] = []
+    durations: list[float] = []
     for i, o in enumerate(outcomes):
         if o is None:  # pragma: no cover - internal invariant
             raise RuntimeError(f"row {i} was never evaluated")
@@ -408,6 +421,7 @@ def _assemble(
             failed[i] = True
         etypes.append(etype)
         emsgs.append(emsg)
+        durations.append(float(o[4]))
     return Evaluation(
         inputs=inputs,
         names=names,
@@ -419,4 +433,5 @@ def _assemble(
         n_computed=n_computed,
         n_from_store=n_from_store,
         params=tuple(params),
+        durations=tuple(durations),
     )
