@@ -17,7 +17,10 @@ copula fitted to the five prints.
 
 from __future__ import annotations
 
+import hashlib
+import logging
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -25,7 +28,10 @@ from foldq import uq
 
 from . import data
 
-__all__ = ["DependenceConfig", "DependenceResult", "run", "write_frame"]
+log = logging.getLogger(__name__)
+
+__all__ = ["DependenceConfig", "DependenceResult", "run", "cached_run", "surrogate_digest",
+           "write_frame"]
 
 #: The dependent inputs (mm): the printed thicknesses of the paper's five samples.
 THICKNESSES = {"h_gel": tuple(s[0] for s in data.SAMPLES),
@@ -124,6 +130,42 @@ def run(pce: uq.PCEResult, config: DependenceConfig | None = None) -> Dependence
                                n_outer=cfg.n_grouped, seed=cfg.seed + 1)
     r = float(np.asarray(copula.corr)[0, 1])
     return DependenceResult(correlation=r, independent=ind, correlated=cor, grouped=grouped)
+
+
+def surrogate_digest(pce: uq.PCEResult) -> str:
+    """SHA-256 of what :func:`run` reads of ``pce``: problem, multi-indices, coefficients."""
+    h = hashlib.sha256(repr(pce.problem).encode())
+    for a in (pce.multi_indices, pce.coefficients):
+        a = np.ascontiguousarray(a)
+        h.update(f"{a.dtype}{a.shape}".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def cached_run(pce: uq.PCEResult, config: DependenceConfig | None = None,
+               cache_dir: Path | None = None, progress=None) -> DependenceResult:
+    """:func:`run`, kept in the report cache ``cache_dir`` (None: no cache).
+
+    The key (:func:`studies.report.cache.key`, section ``"dependence"``) covers the
+    surrogate (:func:`surrogate_digest`), ``config``, the sources of this module and of
+    ``uq/`` and the numerical packages: a hit returns the very numbers :func:`run` gave.
+    ``progress`` (a :class:`studies.progress.StudyProgress`) gets a line on a hit.
+    """
+    cfg = config or DependenceConfig()
+    if cache_dir is None:
+        return run(pce, cfg)
+    from .report import cache
+
+    k = cache.key("dependence", (cfg, surrogate_digest(pce)))
+    hit = cache.load(cache_dir, "dependence", k)
+    if hit is not None:
+        log.info("dependence: reused from the report cache")
+        if progress is not None:
+            progress.note("Shapley effects: reused from the report cache (same surrogate)")
+        return hit
+    res = run(pce, cfg)
+    cache.save(cache_dir, "dependence", k, res)
+    return res
 
 
 def write_frame(res: DependenceResult) -> pd.DataFrame:

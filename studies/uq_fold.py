@@ -419,8 +419,13 @@ def fit_pce_by_loo(prob: uq.Problem, cfg: UQFoldConfig, common: dict,
     return fits[best]
 
 
-def run(config: UQFoldConfig | None = None) -> UQFoldResult:
-    """Run MC, PCE, the Saltelli cross-check and the thickness band (writes nothing)."""
+def run(config: UQFoldConfig | None = None, *,
+        dependence_cache: Path | None = None) -> UQFoldResult:
+    """Run MC, PCE, the Saltelli cross-check and the thickness band (writes nothing).
+
+    ``dependence_cache``: a report-cache folder in which the Shapley / grouped indices of
+    the PCE (:func:`studies.dependence.cached_run`) are kept, keyed on the surrogate.
+    """
     cfg = config or UQFoldConfig()
     t0 = time.perf_counter()
     store = None
@@ -451,7 +456,8 @@ def run(config: UQFoldConfig | None = None) -> UQFoldResult:
             pc = fit_pce_by_loo(prob, cfg, common, f)
             st.update(failed=int(pc.n_failed))
         # the thickness correlation of the prints, on the surrogate (no FE solves)
-        dep = dependence.run(pc, dependence.DependenceConfig(seed=cfg.seed + 4)) \
+        dep = dependence.cached_run(pc, dependence.DependenceConfig(seed=cfg.seed + 4),
+                                    dependence_cache, bar) \
             if set(dependence.THICKNESSES) <= set(prob.names) else None
         n_sal = max(cfg.saltelli_max_n, cfg.saltelli_n) * (prob.dimension + 2)
         label = f"Saltelli N={cfg.saltelli_n}..{max(cfg.saltelli_max_n, cfg.saltelli_n)}"

@@ -46,6 +46,7 @@ STUDY_SOURCES = {
     "discrepancy": ("studies/discrepancy.py", "studies/measured.py", "studies/mechanism_fe.py",
                     "studies/data.py", "uq/*.py", "uq/*/*.py"),
     "bench": ("studies/bench_model.py",),
+    "dependence": ("studies/dependence.py", "uq/*.py", "uq/*/*.py"),
 }
 _PACKAGES = ("numpy", "scipy", "scikit-fem")
 _SKIP = ("executor", "store", "out", "progress")

@@ -157,7 +157,7 @@ def _uq(r: _Run) -> None:
 
     t0 = time.perf_counter()
     ucfg = uq_config(r.cfg)
-    res = uq_fold.run(ucfg)
+    res = uq_fold.run(ucfg, dependence_cache=r.cfg.cache_dir)
     uq_fold.write(res, r.out / "uq")
     r.parts["uq"] = render_uq(res)
     r.extra["uq"] = {"seed": ucfg.seed, "store": res.store_stats, "n_mc": ucfg.n_mc,
