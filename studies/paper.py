@@ -387,6 +387,7 @@ def run(config: PaperConfig | None = None, *, progress_position: int = 0) -> Pap
         plan = _solve_all(config, solves, bar)
     finally:
         bar.close()
+        solves.close()
     closest = dict(plan.cal.values) if plan.cal is not None else dict(CLOSEST_FALLBACK)
     others = [plan.others[i] for i in sorted(plan.others)]
     settings = default_settings(config, closest) + start_settings(others)

@@ -223,8 +223,8 @@ class Solves:
     outcomes : dict of Point to Outcome
     results : dict of Point to FoldResult
         Full solutions asked for (``full=True``).
-    computed, from_store, reused : int
-        Points solved in this run, read from the store, and looked up more than once.
+    computed, from_store : int
+        Points solved in this run, and read from the store before it.
     """
 
     store: object = None
@@ -249,6 +249,11 @@ class Solves:
         self.computed += 1
         if write and self.store is not None:
             self.store.put(point.model_id, point.store_params(), **outcome.store_kwargs())
+
+    def close(self) -> None:
+        """Close the run store (if any)."""
+        if self.store is not None:
+            self.store.close()
 
     def __getitem__(self, point: Point) -> Outcome:
         return self.outcomes[point]
