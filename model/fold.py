@@ -51,7 +51,7 @@ OPTIONS = _params.option_names()
 
 def model_version() -> str:
     """Identity of the fold model for run stores (bump on any change of its numbers)."""
-    return "foldq.model/3"
+    return "foldq.model/4"
 
 
 def defaults() -> dict:

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .params import default, row
+from .params import MIN_LAYER, default, row
 
 __all__ = ["BONDS", "HingeGeometry", "PANEL_RULES", "VARIANTS", "hinge_geometry", "wall_height"]
 
@@ -72,7 +72,8 @@ def wall_height(rule: str, panel_thickness: float, h_pdms: float, h_gel: float) 
         ``c = 0.6 + 0.4 - panel_thickness`` (0.2 mm): the gel print is referenced to the
         groove, so a measured ``h_gel`` is the groove depth plus ``c`` and the walls stand at
         ``h_pdms + h_gel - c`` (groove depth at least ``h_gel / 2``, which only thin gels,
-        ``h_gel < 2 c``, reach). ``"flush"``: the walls reach the gel top, so no gel stands
+        ``h_gel < 2 c``, reach; and at least ``min(h_gel, 1e-3)`` so that the mesh resolves
+        it). ``"flush"``: the walls reach the gel top, so no gel stands
         proud (the gel's end faces are bonded over their full height; the gel's top surface
         then creases at the wall corner and the solution depends on the mesh, see the
         hypotheses study).
@@ -85,7 +86,7 @@ def wall_height(rule: str, panel_thickness: float, h_pdms: float, h_gel: float) 
         return panel_thickness * (h_pdms / H_PDMS_DESIGN)
     if rule == "crown":
         crown = H_GEL_DESIGN + H_PDMS_DESIGN - panel_thickness
-        return h_pdms + max(h_gel - crown, 0.5 * h_gel)
+        return h_pdms + max(h_gel - crown, 0.5 * h_gel, min(h_gel, MIN_LAYER))
     if rule == "flush":
         return max(panel_thickness, h_pdms + h_gel)
     raise ValueError(f"panel must be one of {PANEL_RULES}, got {rule!r}")

@@ -69,7 +69,8 @@ __all__ = [
 #: Default hinge width (mm): the one unpublished geometric quantity, calibrated so that the
 #: target geometry (h_gel 0.6, h_pdms 0.4 mm) with the paper's average properties and the
 #: default model choices (groove, contact, secant swelling 0.9016, energy per swollen volume)
-#: folds to the paper's theta_t = 52 deg. Reproduce with
+#: folds to the paper's theta_t = 52 deg. The panel rule does not enter: at the target every
+#: rule gives the 0.8 mm panel (``model.geometry.wall_height``). Reproduce with
 #: ``studies.calibrate.calibrate(CalibrationConfig(names=("hinge_width",), start=(2.0,),
 #: lower=(0.5,), upper=(9.9,), fixed=(("variant", "groove"),)))`` (1.95619 mm, 11 solves).
 DEFAULT_HINGE_WIDTH = 1.9562
@@ -235,7 +236,7 @@ TABLE: tuple[Param, ...] = (
           doc="gel overhang over each panel (variant 'overlap' only)"),
     Param("bridge_margin", default=0.5, low=MIN_LAYER, high=100.0, spec="geometry", **_MM,
           doc="bare thinned PDMS beyond each gel end (variant 'bridge' only)"),
-    Param("panel", "", "fixed", "how the PDMS panel next to the hinge (the groove walls) follows "
+    Param("panel", "", "crown", "how the PDMS panel next to the hinge (the groove walls) follows "
           "the printed thicknesses: 'fixed' panel_thickness; 'scaled' with h_pdms, "
           "panel_thickness * h_pdms / 0.4 (the whole PDMS print over- or under-extruded alike); "
           "'crown' so that the gel crowns the groove by the design's 0.2 mm; 'flush' raised to the "

@@ -52,9 +52,10 @@ log = logging.getLogger(__name__)
 ERROR_BAR = PAPER["mean_abs_error_avg"]
 #: Relative margin by which a variant must beat the current default (README rule, step 4).
 MARGIN = 0.10
-#: The variant that is the fold model's default (README: the rule picked ``field_gel``, which
-#: was not adopted because its fit fails at low swelling strains).
-MODEL_DEFAULT = "groove"
+#: The variant that is the fold model's default (README: round 2 the rule picked ``field_gel``,
+#: not adopted because its fit fails at low swelling strains; with the panel rules it picks
+#: ``groove_crown``, adopted: ``panel="crown"`` is the model default).
+MODEL_DEFAULT = "groove_crown"
 #: Where ``python -m foldq.studies.hypotheses`` writes (the repository's results/paper).
 RESULTS_DIR = Path(__file__).resolve().parent.parent / "results" / "paper"
 #: Mesh bar (deg): the target and sample 2 on the twice-refined mesh must converge and move by

@@ -36,7 +36,7 @@ def test_angle_json_contract(capsys):
         (["--nu-gel", "0.5"], "nu_gel"),
         (["--nu-pdms", "0.7"], "nu_pdms"),
         (["--hinge-width", "19.5"], "hinge_width"),
-        (["--h-pdms", "0.9"], "h_pdms"),
+        (["--h-pdms", "0.9", "--panel", "fixed"], "h_pdms"),
         (["--h-gel", "abc"], "--h-gel"),
         (["--swelling-strain", "inf"], "swelling_strain"),
         (["--bogus", "1"], "--bogus"),

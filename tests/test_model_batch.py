@@ -40,7 +40,7 @@ def test_warm_batch_agrees_to_newton_tolerance_and_is_order_free(warm, cold):
 def test_failed_rows_are_nan_with_reason():
     # the thin overlap cap creases and fails (see model.geometry); the thick one converges
     x = np.array([[0.923, 0.492], [0.45, 0.4]])
-    res = model.solve_batch(x, NAMES, fixed={"variant": "overlap"})
+    res = model.solve_batch(x, NAMES, fixed={"variant": "overlap", "panel": "fixed"})
     assert np.isfinite(res.angle_deg[0]) and np.isnan(res.angle_deg[1])
     assert res.reason[0] == "" and "did not converge" in res.reason[1]
     assert res.load_fraction[0] == 1.0 and 0.0 <= res.load_fraction[1] < 1.0
@@ -78,7 +78,7 @@ def test_empty_design():
 def test_invalid_rows_as_nan_and_the_vectorised_callable():
     import pickle
 
-    x = np.array([[0.6, 0.4], [0.6, 0.7995], [-1.0, 0.4]])
+    x = np.array([[0.6, 0.4], [0.6, 1e-300], [-1.0, 0.4]])
     res = model.solve_batch(x, NAMES, invalid="nan")
     assert res.angle_deg[0] == model.fold_angle(h_gel=0.6, h_pdms=0.4)  # the only valid row
     assert np.isnan(res.angle_deg[1:]).all()

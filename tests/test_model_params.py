@@ -48,7 +48,9 @@ def test_spec_defaults_agree_with_the_table():
 def test_fold_spec_builds_the_same_specs_as_by_hand():
     s = FoldSpec.from_params(h_gel=0.7, E_gel=11, bc="encastre", refine=2,
                              generalized_plane_strain=True)
-    assert s.geometry == HingeGeometry(h_gel=0.7)
+    # the crown panel: walls at h_pdms + h_gel - 0.2 (model.geometry.wall_height)
+    assert s.geometry == HingeGeometry(h_gel=0.7, panel_thickness=0.4 + (0.7 - (1.0 - 0.8)))
+    assert FoldSpec.from_params(h_gel=0.7, panel="fixed").geometry == HingeGeometry(h_gel=0.7)
     assert s.materials == Materials(E_gel=11.0)
     assert s.options == SolverOptions(bc="encastre", generalized_plane_strain=True)
     assert s.mesh == MeshSpec().refined(2)
@@ -130,7 +132,8 @@ def test_every_row_is_consistent():
         ({"hinge_width": float("inf")}, "hinge_width", "finite"),
         ({"overlap": 0.0}, "overlap", "[0.001, 100] mm"),
         ({"panel_thickness": 1e-9}, "panel_thickness", "[0.001, 5] mm"),
-        ({"h_pdms": 0.7995}, "h_pdms", "panel_thickness - 0.001"),  # groove depth 0.5 um
+        # groove depth 0.5 um in the fixed 0.8 mm panel
+        ({"h_pdms": 0.7995, "panel": "fixed"}, "h_pdms", "panel_thickness - 0.001"),
         ({"E_gel": True}, "E_gel", "finite number"),
         ({"E_gel": "22"}, "E_gel", "finite number"),
         ({"E_gel": 1e-300}, "E_gel", "[1e-06, 1e+09] kPa"),

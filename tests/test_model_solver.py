@@ -192,7 +192,7 @@ def test_fold_solve_error_carries_load_fraction():
         ({"E_pdms": -5.0}, "E_pdms"),
         ({"h_gel": float("nan")}, "h_gel"),
         ({"h_pdms": -0.1}, "h_pdms"),
-        ({"h_pdms": 0.9}, "h_pdms"),  # no groove left in the 0.8 mm panel
+        ({"h_pdms": 0.9, "panel": "fixed"}, "h_pdms"),  # no groove left in the 0.8 mm panel
         ({"hinge_width": 19.0}, "hinge_width"),
         ({"swelling_strain": "0.9"}, "swelling_strain"),
         ({"swelling_strain": 5.0}, "swelling_strain"),

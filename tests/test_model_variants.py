@@ -182,11 +182,12 @@ def test_panel_rules_are_the_fixed_groove_with_their_wall_height():
     fm = FoldModel(warm=None)
     h_gel, h_pdms = SAMPLES[1]
     assert fm.angle(h_gel=h_gel, h_pdms=h_pdms, panel="scaled") == \
-        fm.angle(h_gel=h_gel, h_pdms=h_pdms, panel_thickness=0.8 * h_pdms / 0.4)
+        fm.angle(h_gel=h_gel, h_pdms=h_pdms, panel="fixed", panel_thickness=0.8 * h_pdms / 0.4)
     assert fm.angle(h_gel=h_gel, h_pdms=h_pdms, panel="flush") == \
-        fm.angle(h_gel=h_gel, h_pdms=h_pdms, panel_thickness=h_gel + h_pdms)
+        fm.angle(h_gel=h_gel, h_pdms=h_pdms, panel="fixed", panel_thickness=h_gel + h_pdms)
     assert fm.angle(h_gel=h_gel, h_pdms=h_pdms, panel="crown") == pytest.approx(
-        fm.angle(h_gel=h_gel, h_pdms=h_pdms, panel_thickness=h_gel + h_pdms - 0.2), abs=1e-9)
+        fm.angle(h_gel=h_gel, h_pdms=h_pdms, panel="fixed",
+                 panel_thickness=h_gel + h_pdms - 0.2), abs=1e-9)
 
 
 def test_crown_rule_wall_heights():

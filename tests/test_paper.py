@@ -171,7 +171,8 @@ def test_bar(smoke):
     assert {"paper", "defaults", "pass", "closest_setting", "closest_value", "reason"} <= set(
         b.columns)
     assert b.loc["theta_t", "pass"]
-    assert not b.loc["sample2_theta_avg", "pass"]  # the known gap of the defaults
+    # the crown panel folds sample 2 to 45.9 deg (paper 46; the round-1 fixed panel: 37.5)
+    assert b.loc["sample2_theta_avg", "pass"]
     assert (b["reason"].str.len() > 0).all()
 
 

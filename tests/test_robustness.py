@@ -224,7 +224,7 @@ def test_bad_input_python_api(work, call, expected):
 # ------------------------------------------------------------------ FE non-convergence
 #: Valid but extreme: the overlap cross-section with a 0.05 mm cap over the panel; Newton
 #: stalls at load fraction ~0.44 (FoldSolveError).
-FAILING = {"variant": "overlap", "h_gel": 0.45, "h_pdms": 0.4}
+FAILING = {"variant": "overlap", "panel": "fixed", "h_gel": 0.45, "h_pdms": 0.4}
 
 
 def test_non_converging_solves_are_recorded_counted_and_reported(tmp_path):
@@ -250,7 +250,8 @@ def test_non_converging_solves_are_recorded_counted_and_reported(tmp_path):
 
 
 def test_cli_angle_non_convergence_is_exit_1_one_line(capsys):
-    rc = main(["angle", "--variant", "overlap", "--h-gel", "0.45", "--h-pdms", "0.4"])
+    rc = main(["angle", "--variant", "overlap", "--panel", "fixed", "--h-gel", "0.45",
+               "--h-pdms", "0.4"])
     out, err = capsys.readouterr()
     assert rc == 1 and out == ""
     assert err.startswith("error: solve failed: ") and "did not converge" in err

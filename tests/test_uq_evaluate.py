@@ -440,7 +440,8 @@ def test_fold_model_batch_through_evaluate_matches_per_point_and_is_stored(tmp_p
 
     names = ("h_gel", "h_pdms")
     pts = [{"h_gel": g, "h_pdms": p} for g, p in [(0.6, 0.4), (0.7, 0.45), (0.8, 0.4)]]
-    pts.append({"h_gel": 0.45, "h_pdms": 0.4, "variant": "overlap"})  # does not converge
+    # does not converge (thin cap on the fixed 0.8 mm panel)
+    pts.append({"h_gel": 0.45, "h_pdms": 0.4, "variant": "overlap", "panel": "fixed"})
     store = SQLiteStore(tmp_path / "runs.sqlite")
     bm = Batch(FoldBatch(names, warm=False), names, model_id="fold-batch-test")
     ev = evaluate(bm, pts, executor="serial", store=store, progress=False)
