@@ -26,13 +26,20 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from foldq.model import FoldModel, FoldSolveError, defaults, timoshenko_fold_angle
+from foldq.model import (
+    FoldModel,
+    FoldSolveError,
+    defaults,
+    model_version,
+    timoshenko_fold_angle,
+)
 
 from . import io as _io
 from .calibrate import CalibrationConfig, calibrate
 from .data import E_GEL_COLD as E_COLD
 from .data import PAPER, SAMPLES, TARGET, THETA_A, theta_exp
 from .paper import BAR
+from .provenance import provenance
 
 __all__ = [
     "Variant",
@@ -350,16 +357,17 @@ def run(config: HypothesesConfig | None = None) -> HypothesesResult:
     return HypothesesResult(rows=rows, choice=choice, config=config)
 
 
-def plot(result: HypothesesResult, path: Path) -> None:
-    """Angle vs sample: experiment, the paper's Abaqus, the beam and every variant."""
-    import matplotlib
+def plot(result: HypothesesResult, path) -> None:
+    """Angle vs sample: experiment, the paper's Abaqus, the beam and every variant.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    ``path`` is a file name (written atomically) or a binary file object (PNG written to it).
+    """
+    from matplotlib.figure import Figure
 
     df = result.to_frame()
     k = np.arange(1, 6)
-    fig, ax = plt.subplots(figsize=(7, 4.2))
+    fig = Figure(figsize=(7, 4.2))
+    ax = fig.add_subplot()
     ax.plot(k, experimental_angles(), "ks", ms=8, label="experiment (s2 measured)")
     ax.plot(k, THETA_A, "k--", marker="o", mfc="none", label="paper (Abaqus)")
     for _, r in df.iterrows():
@@ -376,13 +384,17 @@ def plot(result: HypothesesResult, path: Path) -> None:
     ax.legend(fontsize=7, ncol=2)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    _io.save_figure(fig, path, dpi=120)
-    plt.close(fig)
+    if hasattr(path, "write"):
+        fig.savefig(path, format="png", dpi=120)
+    else:
+        _io.save_figure(fig, path, dpi=120)
 
 
 def load(path: Path) -> HypothesesResult:
     """A written ``hypotheses.csv`` read back (for re-plotting without solving)."""
-    df = pd.read_csv(path)
+    with open(path, encoding="utf-8") as fh:
+        skip = 1 if fh.readline().startswith("# provenance:") else 0
+    df = pd.read_csv(path, skiprows=skip)
     drop = [c for c in df.columns if c.startswith("goal_")] + ["chosen_default", "choice_reason"]
     rows = tuple(r.to_dict() for _, r in df.drop(columns=drop).iterrows())
     chosen = df.loc[df["chosen_default"].astype(bool), "variant"]
@@ -398,7 +410,11 @@ def write(result: HypothesesResult, out: Path | None = None, figure: bool = True
     path = out / "hypotheses.csv"
     df = result.to_frame()
     df["choice_reason"] = result.choice["reason"]
-    _io.write_csv(df, path, index=False, float_format="%.6g")
+    prov = provenance(config={"variants": [v.name for v in result.config.variants],
+                              "current_default": result.config.current_default})
+    prov.update(model_version=model_version(), model_default=MODEL_DEFAULT)
+    text = _io.escape_frame(df).to_csv(index=False, float_format="%.6g")
+    _io.write_text(path, f"# provenance: {json.dumps(prov)}\n{text}")
     if figure:
         plot(result, out / "hypotheses.png")
     return path

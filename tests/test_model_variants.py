@@ -249,3 +249,21 @@ def test_rule_excludes_a_variant_off_on_the_refined_mesh():
     assert choose_default(f, "groove")["chosen"] == "other"
     f["refine2_failed"] = [0, 0, 1]
     assert choose_default(f, "groove")["chosen"] == "groove"
+
+
+def test_model_form_section_shows_the_written_table_and_its_figure(tmp_path):
+    from foldq.studies.hypotheses import HypothesesResult, load, write
+    from foldq.studies.report.paper_section import render_model_form
+
+    rows = tuple({"variant": v, "theta_t": 52.0, "s2_avg": s2, "n_ratios_within": n,
+                  "mean_abs_error": e, "converged_all": True, "seconds_per_solve": 0.2,
+                  "score": e / 0.058, **{f"theta_a[{k}]": s2 + k for k in range(1, 6)}}
+                 for v, s2, n, e in (("groove", 37.5, 5, 0.2), ("other", 45.0, 8, 0.05)))
+    res = HypothesesResult(rows=rows, choice={"chosen": "other", "reason": "r", "eligible": []},
+                           config=HypothesesConfig(variants=(Variant("groove", ""),
+                                                             Variant("other", ""))))
+    path = write(res, tmp_path, figure=False)
+    assert path.read_text().startswith("# provenance: {")
+    html = render_model_form(load(path))
+    assert "Model form" in html and "<img" in html and "The rule picked: other" in html
+    assert "python -m foldq.studies.hypotheses" in render_model_form(None)

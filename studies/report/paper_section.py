@@ -6,9 +6,10 @@ from ..paper_plots import plot_deformed, plot_thickness
 from .html import caption, esc, figure_of, frame_rows, section, table
 from .labels import THETA_A_READING_TEXT, quantity
 
-__all__ = ["render_paper", "NAV", "bar_counts"]
+__all__ = ["render_paper", "render_model_form", "NAV", "bar_counts"]
 
-NAV = (("reproduction", "Reproduction"), ("bar", "Bar"), ("fold-figures", "Figures"))
+NAV = (("reproduction", "Reproduction"), ("bar", "Bar"), ("fold-figures", "Figures"),
+       ("model-form", "Model form"))
 
 _T2 = {"sample": "sample", "h_gel": "h_gel (mm)", "h_pdms": "h_pdms (mm)",
        "theta_min": "foldq min E (deg)", "theta_avg": "foldq avg E (deg)",
@@ -90,8 +91,42 @@ def _figures(res) -> str:
     return section("fold-figures", "Fold angle and deformed shapes", figs)
 
 
-def render_paper(res) -> str:
-    """Every reproduction section of the page."""
-    return _summary(res) + _bar(res) + _figures(res)
+_HYP = {"variant": "variant", "description": "hypothesis", "calibrated": "calibrated (mm)",
+        "theta_t": "theta_t (deg)", "s2_min": "sample 2 min E (deg)",
+        "s2_avg": "sample 2 avg E (deg)", "s2_max": "sample 2 max E (deg)",
+        "n_ratios_within": "ratios within 0.04 (of 10)", "mean_abs_error": "mean |error|",
+        "score": "V", "n_failed": "failed solves", "refine2_gap": "refine-2 change (deg)",
+        "seconds_per_solve": "s per solve", "chosen_default": "rule's pick"}
+
+
+def render_model_form(hyp) -> str:
+    """The model-form study (``studies.hypotheses``) from its written table, or a pointer."""
+    if hyp is None:
+        return section("model-form", "Model form: which hinge cross-section?", (
+            "<p>No model-form table in this results folder; run <code>python -m "
+            "foldq.studies.hypotheses</code> (a few minutes) and rebuild the report.</p>"))
+    from ..hypotheses import plot
+
+    df = hyp.to_frame()
+    rows = frame_rows(df, _HYP)
+    body = table(rows) + caption(
+        "Each hypothesis is a model option calibrated on theta_t = 52 deg alone (one unknown, "
+        "the hinge width; the cap: two, on theta_t and sample 2), then judged on data it did "
+        "not see: the ten Table-2 modulus ratios and the five experimental angles, four of "
+        "them reconstructed from the paper's own simulations (so 'mean |error|' partly "
+        "measures the distance to the paper's model). V is the rule's validation score "
+        "(lower is better); the rule's pick becomes the model default only if it beats the "
+        "round-1 default by more than 10 %. 'beam' is a Timoshenko reference, not a model "
+        f"option. The rule picked: {hyp.choice.get('chosen', '')}.")
+    body += figure_of(plot, hyp, alt="fold angle vs sample per hypothesis", text=(
+        "Fold angle at the average gel modulus for the five printed samples: the experiment "
+        "(sample 2 measured, the others reconstructed), the paper's Abaqus angles, the beam "
+        "reference and every hypothesis (thick line: the rule's pick)."))
+    return section("model-form", "Model form: which hinge cross-section?", body)
+
+
+def render_paper(res, hypotheses=None) -> str:
+    """Every reproduction section of the page (``hypotheses``: a written model-form table)."""
+    return _summary(res) + _bar(res) + _figures(res) + render_model_form(hypotheses)
 
 

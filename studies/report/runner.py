@@ -188,11 +188,24 @@ def _discrepancy(r: _Run) -> None:
         r.fail("discrepancy", err, t0, key)
 
 
+def _hypotheses(path: Path):
+    """The model-form table written by ``python -m foldq.studies.hypotheses``, if present."""
+    from .. import hypotheses
+
+    if not path.is_file():
+        return None
+    try:
+        return hypotheses.load(path)
+    except (ValueError, KeyError, OSError) as err:
+        log.warning("model-form table %s not shown: %s", path, err)
+        return None
+
+
 def _paper_finish(r: _Run, res, key: str, hit: bool, t0: float) -> None:
     from .. import paper
 
     paper.write(res, r.out / "paper")
-    r.parts["paper"] = render_paper(res)
+    r.parts["paper"] = render_paper(res, _hypotheses(r.out / "paper" / "hypotheses.csv"))
     pc = paper_config(r.cfg)
     r.extra["paper"] = {"seed": pc.seed, "smoke": pc.smoke}
     r.done("paper", res, key, hit, t0)
