@@ -7,7 +7,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: test test-slow test-dask report report-cold bench bench-uq bench-uq-engine lint clean
+.PHONY: test test-slow test-dask report report-cold hypotheses bench bench-uq bench-uq-engine lint clean
 
 $(STAMP): pyproject.toml requirements/lock.txt
 	$(PYTHON) -m venv $(VENV)
@@ -42,6 +42,10 @@ report-cold: $(STAMP)
 test-dask: $(STAMP)
 	$(PY) -m pip install -q -r requirements/lock-dask.txt
 	$(PY) -m pytest -q tests/test_cli.py -k dask
+
+# the model-form study (hypotheses.csv / .png in results/paper; a few minutes)
+hypotheses: $(STAMP)
+	$(PY) -m foldq.studies.hypotheses --out results
 
 # model speed + the felupe peer check (felupe is a benchmark extra, not a runtime dependency)
 bench: $(STAMP)

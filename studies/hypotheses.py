@@ -12,7 +12,8 @@ reference row.
 ``run(config) -> HypothesesResult`` computes (never writes); ``write(result, out)`` writes
 ``hypotheses.csv`` and ``hypotheses.png`` (never computes). :func:`choose_default` applies the
 README's rule (written before the validation rows were computed). Run
-``python -m foldq.studies.hypotheses``.
+``python -m foldq.studies.hypotheses [--out DIR]`` (writes ``DIR/paper/``, default
+``./foldq-results``; ``make hypotheses`` writes the shipped ``results/paper``).
 """
 
 from __future__ import annotations
@@ -63,8 +64,6 @@ MARGIN = 0.10
 #: not adopted because its fit fails at low swelling strains; with the panel rules it picks
 #: ``groove_crown``, adopted: ``panel="crown"`` is the model default).
 MODEL_DEFAULT = "groove_crown"
-#: Where ``python -m foldq.studies.hypotheses`` writes (the repository's results/paper).
-RESULTS_DIR = Path(__file__).resolve().parent.parent / "results" / "paper"
 #: Mesh bar (deg): the target and sample 2 on the twice-refined mesh must converge and move by
 #: at most this (README rule, step 2b; the default groove moves by 0.2-0.4 deg).
 MESH_BAR = 0.5
@@ -403,9 +402,9 @@ def load(path: Path) -> HypothesesResult:
     return HypothesesResult(rows=rows, choice=choice, config=HypothesesConfig())
 
 
-def write(result: HypothesesResult, out: Path | None = None, figure: bool = True) -> Path:
+def write(result: HypothesesResult, out: Path, figure: bool = True) -> Path:
     """Write ``hypotheses.csv`` (and ``hypotheses.png``) into ``out``; returns the csv path."""
-    out = Path(out) if out is not None else RESULTS_DIR
+    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "hypotheses.csv"
     df = result.to_frame()
@@ -420,10 +419,13 @@ def write(result: HypothesesResult, out: Path | None = None, figure: bool = True
     return path
 
 
-def main() -> None:  # pragma: no cover - command line
+def main(argv: list[str] | None = None) -> None:  # pragma: no cover - command line
+    from .paths import main_out
+
+    out = main_out(__doc__.splitlines()[0], "paper", argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     res = run()
-    print(write(res))
+    print(write(res, out))
     cols = ["variant", "calibrated", "theta_t", "s2_avg", "n_ratios_within", "mean_abs_error",
             "score", "n_failed", "seconds_per_solve"]
     print(res.to_frame()[cols].to_string())

@@ -17,10 +17,9 @@ RESULTS = ROOT / "results"
 #: Modules run as ``python -m`` and the file each writes.
 MAINS = {"bench_model": "bench_model.json", "bench_felupe": "bench_felupe.json",
          "bench_mesh": "mesh_convergence.json", "bench_limits": "timoshenko_limit.json",
-         "bench_uq": "bench_uq.json"}
-#: studies.budget only *reads* the shipped bench_model.json (solve-time estimates);
-#: studies.hypotheses (issue 10, another owner) still defaults to results/paper.
-EXEMPT = {"budget.py", "hypotheses.py"}
+         "bench_uq": "bench_uq.json", "hypotheses": "paper/hypotheses.csv"}
+#: studies.budget only *reads* the shipped bench_model.json (solve-time estimates).
+EXEMPT = {"budget.py"}
 
 
 def _snapshot() -> dict[str, int]:
