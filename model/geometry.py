@@ -30,6 +30,12 @@ strip) nor the exact hinge cross-section. Variants:
     are free (not bonded to the panel walls), so the hinge bends as a bilayer of length
     ``hinge_width`` plus a passive thin PDMS section; ``bridge_margin -> 0`` with a bond would
     be the groove.
+``panel`` (the ``panel`` parameter, :func:`wall_height`)
+    How high the PDMS next to the hinge stands for printed (not design) thicknesses:
+    ``"crown"`` (default) walls at ``h_pdms + h_gel - 0.2`` (the gel crowns the groove by the
+    design's 0.2 mm), ``"fixed"`` the nominal ``panel_thickness``, ``"scaled"`` in proportion
+    to ``h_pdms``, ``"flush"`` at the gel top. At the design thicknesses every rule gives the
+    0.8 mm panel; the resulting geometry carries the wall height as its ``panel_thickness``.
 ``"bilayer"``
     A uniform gel-on-PDMS strip of length ``strip_length`` with no panels (for verification
     against beam theory).
@@ -61,7 +67,7 @@ def wall_height(rule: str, panel_thickness: float, h_pdms: float, h_gel: float) 
 
     Parameters
     ----------
-    rule : {"fixed", "scaled", "flush"}
+    rule : {"fixed", "scaled", "crown", "flush"}
         ``"fixed"``: the nominal ``panel_thickness`` whatever was printed (the groove depth is
         ``panel_thickness - h_pdms``). ``"scaled"``: the panels printed with the same relative
         thickness error as the PDMS under the gel, ``panel_thickness * h_pdms / 0.4`` (0.4 mm

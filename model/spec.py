@@ -44,6 +44,13 @@ def _cross_checks(v: dict) -> None:
     """Rules between fields that the mesh needs (message names the field and the bound)."""
     if v["variant"] != "bilayer":
         wall = wall_height(v["panel"], v["panel_thickness"], v["h_pdms"], v["h_gel"])
+        top = _params.row("panel_thickness").high
+        if wall > top:
+            raise ValueError(
+                f"h_pdms + h_gel too large for panel={v['panel']!r}: its walls would stand "
+                f"{wall:g} mm high, above the {top:g} mm panel_thickness limit (got h_pdms = "
+                f"{v['h_pdms']!r}, h_gel = {v['h_gel']!r} mm; panel='fixed' keeps the walls at "
+                f"panel_thickness)")
         if wall - v["h_pdms"] < _params.MIN_LAYER:
             what = ("panel_thickness" if v["panel"] == "fixed"
                     else f"the panel height (panel={v['panel']!r}: walls {wall:g} mm)")

@@ -219,6 +219,10 @@ def test_panel_rule_checks_name_the_field():
         fold_angle(panel="raised")
     with pytest.raises(ValueError, match=r"h_pdms must be <= the panel height \(panel='scaled'"):
         fold_angle(panel="scaled", panel_thickness=0.3)
+    # the crown walls follow h_pdms + h_gel: past the 5 mm panel limit the message names them
+    with pytest.raises(ValueError, match=r"h_pdms \+ h_gel too large for panel='crown'.*5 mm"):
+        fold_angle(h_pdms=4.9)
+    assert np.isfinite(fold_angle(h_pdms=0.9))  # no groove in a fixed 0.8 mm panel; valid here
 
 
 def test_confining_the_proud_gel_removes_its_end_loss():
