@@ -78,6 +78,8 @@ from .paper_tables import (
     PaperResult,
     Reproduction,
     bar_table,
+    solid3d_from_record,
+    solid3d_record,
     solid3d_row,
     solid3d_solve,
     solid3d_thickness,
@@ -243,6 +245,7 @@ class _Plan:
         self.others: dict[int, CalibrationResult] = {}
         self.recal: dict = {}
         self.sol3: dict[str, dict] = {}
+        self.n3d_computed = 0
         self.seconds: dict[str, float] = {}
         closest = dict(CLOSEST_FALLBACK) if not config.calibrate_closest else {}
         self.base = [s for s in default_settings(config, closest)
@@ -254,11 +257,15 @@ class _Plan:
         if c.calibrate_closest:
             sch.task(calibration_task, c.calibration, None, known, then=self._closest_done,
                      weight=2 * _WEIGHT["calibration"])
-        if c.solid3d:
-            for label in ("sample 2", "target"):
-                sch.task(solid3d_solve, label, c.solid3d_nz, c.solid3d_z_ratio,
-                         then=functools.partial(self._solid3d_done, label),
-                         weight=_WEIGHT["solid3d"])
+        for label in ("sample 2", "target") if c.solid3d else ():
+            rec = sch.solves.record("solid3d", self._solid3d_key(label))
+            if rec is not None:  # a 3D solve of this model version is in the run store
+                self.sol3[label] = solid3d_from_record(rec)
+                self.bar.note(f"3D {label}: from the run store")
+                continue
+            sch.task(solid3d_solve, label, c.solid3d_nz, c.solid3d_z_ratio,
+                     then=functools.partial(self._solid3d_done, label),
+                     weight=_WEIGHT["solid3d"])
         for i, st in enumerate(c.calibration_starts if c.calibrate_closest else ()):
             sch.task(calibration_task, replace(c.calibration, start=tuple(st)), None, known,
                      then=functools.partial(self._start_done, i), weight=_WEIGHT["calibration"])
@@ -314,8 +321,15 @@ class _Plan:
                 if recalibration(st, self.c) == key:
                     self._settings_of(with_width(st, res))
 
+    def _solid3d_key(self, label: str) -> dict:
+        h = solid3d_thickness(label)
+        return {"case": label, "h_gel": h[0], "h_pdms": h[1], "n_z": self.c.solid3d_nz,
+                "z_ratio": self.c.solid3d_z_ratio}
+
     def _solid3d_done(self, label: str, row: dict) -> None:
         self.sol3[label] = row
+        self.n3d_computed += 1
+        self.sch.solves.put_record("solid3d", self._solid3d_key(label), **solid3d_record(row))
         self.bar.note(f"3D {label}: {row['seconds_3d']:.1f} s"
                       + (f" (failed: {row['failure']})" if row["failure"] else ""))
 
@@ -413,7 +427,7 @@ def run(config: PaperConfig | None = None, *, progress_position: int = 0) -> Pap
     model_a = np.full(5, np.nan)
     model_a[th["sample"].to_numpy() - 1] = th["theta_avg"].to_numpy()
     summary = summary_rows(d, th, free, model_a, plan.cal_h, sol3)
-    stats = _solve_stats(solves, stored)
+    stats = {**_solve_stats(solves, stored), "solid3d_computed": plan.n3d_computed}
     bar.note(f"{len(reps)} settings, {stats['computed']} solves computed, "
              f"{stats['from_store']} from the run store, {stats['failed']} failed "
              f"(recorded as NaN) ({time.perf_counter() - t_start:.1f} s)")
@@ -428,7 +442,8 @@ def run(config: PaperConfig | None = None, *, progress_position: int = 0) -> Pap
         "theta_a_reading": {"name": THETA_A_READING, "values": list(THETA_A)},
         "seconds": timings,
         "solves": stats,
-        "timing_kind": "warm" if stats["computed"] == 0 else "cold" if not stored else "partial",
+        "timing_kind": ("warm" if stats["computed"] + plan.n3d_computed == 0
+                        else "cold" if not stored else "partial"),
     })
     return PaperResult(
         summary=summary, readings=readings, free_swelling=free, table2=th,

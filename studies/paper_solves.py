@@ -250,6 +250,15 @@ class Solves:
         if write and self.store is not None:
             self.store.put(point.model_id, point.store_params(), **outcome.store_kwargs())
 
+    def record(self, tag: str, params: dict):
+        """The store's record of a whole task ``tag`` (e.g. a 3D solve), or None."""
+        return None if self.store is None else self.store.get(_model_id(tag), params)
+
+    def put_record(self, tag: str, params: dict, **kw) -> None:
+        """Store a whole task's result (``RunStore.put`` keywords) under ``tag``."""
+        if self.store is not None:
+            self.store.put(_model_id(tag), params, **kw)
+
     def close(self) -> None:
         """Close the run store (if any)."""
         if self.store is not None:

@@ -19,7 +19,8 @@ from .data import PAPER, SAMPLES, T_MEASURED, TARGET, THETA_A, THETA_A_READING, 
 
 __all__ = ["BAR", "PaperResult", "Reproduction", "swelling_tables", "table2", "summary_rows",
            "bar_table", "theta_a_table", "sweep_grid", "sweeps_frame", "solid3d_solve",
-           "solid3d_row", "solid3d_thickness", "H_PDMS_PRINTED"]
+           "solid3d_row", "solid3d_thickness", "solid3d_record", "solid3d_from_record",
+           "H_PDMS_PRINTED"]
 
 #: The bar: tolerance of each row family (deg for angles, - for ratios).
 BAR = {"theta_t": 1.0, "sample2": 2.0, "ratio": 0.04}
@@ -248,6 +249,28 @@ def solid3d_solve(label: str, nz: int, z_ratio: float) -> dict:
         row = dict(solid3d=np.nan, solid3d_mid=np.nan, solid3d_edge=np.nan,
                    max_penetration=np.nan, ndof_3d=np.nan, failure=str(err))
     row["seconds_3d"] = time.perf_counter() - t0
+    return row
+
+
+_SOLID3D_KEYS = ("solid3d", "solid3d_mid", "solid3d_edge", "max_penetration", "ndof_3d")
+
+
+def solid3d_record(row: dict) -> dict:
+    """Run-store keywords (``RunStore.put``) of a :func:`solid3d_solve` row."""
+    if row["failure"]:
+        return {"error_type": "FoldSolveError", "error_message": row["failure"],
+                "duration": row["seconds_3d"]}
+    return {"output": [float(row[k]) for k in _SOLID3D_KEYS], "duration": row["seconds_3d"]}
+
+
+def solid3d_from_record(rec) -> dict:
+    """The :func:`solid3d_solve` row of a stored record (the same numbers and seconds)."""
+    if rec.ok:
+        row = dict(zip(_SOLID3D_KEYS, rec.output, strict=True), failure="")
+        row["ndof_3d"] = int(row["ndof_3d"])
+    else:
+        row = {**dict.fromkeys(_SOLID3D_KEYS, np.nan), "failure": rec.error_message}
+    row["seconds_3d"] = float(rec.duration)
     return row
 
 

@@ -220,3 +220,21 @@ def test_solid3d_close_to_plane_strain():
         r = solve_fold_3d(n_z=2)
         a2 = FoldModel(warm=None).angle()
     assert abs(r.angle_deg - a2) < 0.1 * a2
+
+
+def test_solid3d_rows_round_trip_through_the_run_store():
+    from foldq import uq
+    from foldq.studies.paper_tables import solid3d_from_record, solid3d_record
+
+    store = uq.MemoryStore()
+    ok = {"solid3d": 50.007738198663354, "solid3d_mid": 50.2, "solid3d_edge": 49.7,
+          "max_penetration": 0.0, "ndof_3d": 10305, "failure": "", "seconds_3d": 25.5}
+    bad = {**dict.fromkeys(("solid3d", "solid3d_mid", "solid3d_edge", "max_penetration",
+                            "ndof_3d"), float("nan")),
+           "failure": "Newton did not converge (converged up to load fraction 0.500)",
+           "seconds_3d": 3.0}
+    for case, row in (("target", ok), ("sample 2", bad)):
+        store.put("m", {"case": case}, **solid3d_record(row))
+        got = solid3d_from_record(store.get("m", {"case": case}))
+        assert list(got) == list(row)
+        assert json.dumps(got) == json.dumps(row)  # same values and types (ndof an int)
