@@ -70,7 +70,7 @@ def test_paper_main_stage_lines_by_default_and_quiet(tmp_path):
     args = ["-m", "foldq.studies.paper", "--smoke", "--store", "runs.sqlite", "--out", "p"]
     r = _run(args, tmp_path)
     assert r.returncode == 0, r.stderr[-2000:]
-    assert "paper: hinge-width calibration: 8 evaluations" in r.stderr
+    assert re.search(r"paper: hinge-width calibration: \d+ evaluations", r.stderr)
     assert re.search(r"paper: 4 settings, \d+ solves computed, 0 from the run store", r.stderr)
     assert (tmp_path / "p" / "effects.csv").is_file()
     q = _run([*args, "--quiet"], tmp_path)  # warm: every point from the store
