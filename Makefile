@@ -35,7 +35,7 @@ report: $(STAMP)
 
 # the same from an empty run store and cache: the cold time lands in results/report_timing.json
 report-cold: $(STAMP)
-	rm -rf .runs/foldq.sqlite .runs/report-cache
+	rm -rf .runs/foldq.sqlite .runs/foldq.sqlite-wal .runs/foldq.sqlite-shm .runs/report-cache
 	$(VENV)/bin/foldq report --results results --store .runs/foldq.sqlite
 
 # the optional dask executor (its own lock), then its test

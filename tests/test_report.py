@@ -105,6 +105,17 @@ def test_caveats_beside_the_verdict(smoke):
     assert "hypothesis to test" in disc
 
 
+def test_verdict_names_the_indistinguishable_candidates():
+    from foldq.studies.report.discrepancy_section import verdict_text
+
+    d = {"cause": "pdms_swelling", "indistinguishable": ["gel_modulus_scale"],
+         "candidates": [{"name": "pdms_swelling", "params": {"eps_pdms": -0.0249}}]}
+    text = verdict_text(d)
+    assert "pdms_swelling (eps_pdms = -0.0249)" in text
+    assert "cannot tell it apart from gel_modulus_scale" in text
+    assert "cannot tell" not in verdict_text({**d, "indistinguishable": []})
+
+
 def test_warm_rerun_reuses_the_cache_and_keeps_the_cold_time(smoke):
     cold, warm = smoke["cold"], smoke["warm"]
     assert not any(s.cached for s in cold.sections)

@@ -28,7 +28,12 @@ def verdict_text(d: dict) -> str:
         return "no single mechanism explains the residuals better than the baseline"
     cand = next((c for c in d.get("candidates", []) if c.get("name") == cause), {})
     est = ", ".join(f"{k} = {v:.3g}" for k, v in (cand.get("params") or {}).items())
-    return f"the best-supported hidden mechanism is {cause}" + (f" ({est})" if est else "")
+    text = f"the best-supported hidden mechanism is {cause}" + (f" ({est})" if est else "")
+    alike = [c for c in d.get("indistinguishable") or [] if c != cause]
+    if alike:
+        text += (f"; the data cannot tell it apart from {', '.join(alike)} (AICc within 2), "
+                 "so the verdict names a family of explanations, not one cause")
+    return text
 
 
 def caveats(res, d: dict) -> list[str]:
