@@ -365,7 +365,7 @@ def plot(result: HypothesesResult, path) -> None:
 
     df = result.to_frame()
     k = np.arange(1, 6)
-    fig = Figure(figsize=(7, 4.2))
+    fig = Figure(figsize=(9, 4.2))
     ax = fig.add_subplot()
     ax.plot(k, experimental_angles(), "ks", ms=8, label="experiment (s2 measured)")
     ax.plot(k, THETA_A, "k--", marker="o", mfc="none", label="paper (Abaqus)")
@@ -380,7 +380,7 @@ def plot(result: HypothesesResult, path) -> None:
     ax.set_xticks(k)
     ax.set_xlabel("printed sample")
     ax.set_ylabel("fold angle, avg E (deg)")
-    ax.legend(fontsize=7, ncol=2)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     ax.grid(alpha=0.3)
     fig.tight_layout()
     if hasattr(path, "write"):
