@@ -749,11 +749,19 @@ def _alive(pid: int) -> bool:
     return not (stat.exists() and stat.read_text().split()[2] == "Z")
 
 
+def _default_sigint() -> None:
+    """Child of the test: SIGINT as at a terminal. A job started in the background by a
+    non-interactive shell (``cmd &``, as some CI runners do) inherits SIGINT ignored, and
+    Python then, rightly, keeps ignoring it: foldq's Ctrl-C handling is not tested that way."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start_slow(tmp_path):
     script = tmp_path / "slow.py"
     script.write_text(_SLOW_SCRIPT)
     p = subprocess.Popen([sys.executable, str(script), str(tmp_path / "s.sqlite")],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=_default_sigint)
     t0 = time.monotonic()
     while len(_children(p.pid)) < 2 and time.monotonic() - t0 < 60:
         time.sleep(0.1)
