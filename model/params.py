@@ -12,8 +12,9 @@ This module imports nothing from the rest of the package, so the spec dataclasse
 Mesh-resolvable minima
 ----------------------
 Lengths that are layer thicknesses or widths (``h_gel``, ``h_pdms``, ``hinge_width``,
-``overlap``, and the groove depth ``panel_thickness - h_pdms``, checked in
-``model.spec``) must be at least :data:`MIN_LAYER` = 1e-3 mm (1 um). Why this value:
+``overlap``, and the groove depth, the wall height of the ``panel`` rule minus ``h_pdms``
+(``model.geometry.wall_height``), checked in ``model.spec``) must be at least
+:data:`MIN_LAYER` = 1e-3 mm (1 um). Why this value:
 
 * The mesh has a fixed number of elements per layer (``MeshSpec``: 5 through the PDMS under
   the gel, 5 through the groove, 4 through the gel above the panel, 7 graded along the half

@@ -1,8 +1,9 @@
 """Reproduction of the simulations of Zhao et al., Soft Matter 2022, 18, 8771, side by side.
 
 ``run(config) -> PaperResult`` evaluates the fold model at its defaults (``model.defaults()``:
-groove hinge with gel-panel contact, secant swelling strain 0.9016, energy per swollen volume,
-hyperelastic, plane strain, hinge width calibrated on theta_t = 52 deg alone) and reports, as
+groove hinge with the crown panel rule and gel-panel contact, secant swelling strain 0.9016,
+energy per swollen volume, hyperelastic, plane strain, hinge width calibrated on theta_t = 52
+deg alone) and reports, as
 ``quantity, paper, foldq, gap`` rows:
 
 1. the swelling strain from the alpha(T) table under each reading and the free-swelling curve
