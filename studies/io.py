@@ -223,9 +223,16 @@ def write_csv(df: pd.DataFrame, path: str | os.PathLike[str],
     return write_text(path, text, root)
 
 
-def save_figure(fig: Any, path: str | os.PathLike[str],
-                root: str | os.PathLike[str] | None = None, **savefig: Any) -> Path:
-    """``fig.savefig`` into memory, then :func:`write_bytes` (format from the suffix)."""
+def save_figure(fig: Any, path: str | os.PathLike[str] | Any,
+                root: str | os.PathLike[str] | None = None, **savefig: Any) -> Path | None:
+    """``fig.savefig`` into memory, then :func:`write_bytes` (format from the suffix).
+
+    ``path`` may also be a binary file object (the report embeds figures from memory): the
+    figure is written to it as PNG (or ``format``) and ``None`` is returned.
+    """
+    if hasattr(path, "write"):
+        fig.savefig(path, format=savefig.pop("format", "png"), **savefig)
+        return None
     path = Path(path)
     buf = io.BytesIO()
     fig.savefig(buf, format=savefig.pop("format", path.suffix.lstrip(".") or "png"), **savefig)

@@ -9,15 +9,6 @@ from matplotlib.figure import Figure
 
 from . import data, io
 
-
-def _save(fig, path, dpi: int) -> None:
-    """To a file-like object (the report embeds it) or atomically to a path (studies.io)."""
-    if hasattr(path, "write"):
-        fig.savefig(path, format="png", dpi=dpi)
-    else:
-        io.save_figure(fig, path, dpi=dpi)
-
-
 __all__ = ["plot_thickness", "plot_deformed"]
 
 
@@ -62,7 +53,7 @@ def plot_thickness(result, path) -> object:
     ax.set_xlabel("PDMS thickness h_pdms (mm)")
     ax.set_ylabel("fold angle (deg)")
     ax.legend(fontsize=6)
-    _save(fig, path, 90)
+    io.save_figure(fig, path, dpi=90)
     return path
 
 
@@ -88,5 +79,5 @@ def plot_deformed(results: dict, path) -> object:
         ax.set_ylabel("y (mm)")
         ax.set_title(f"{title}: fold angle {res.angle_deg:.1f} deg", fontsize=9)
         fig.colorbar(pc, ax=ax, label="vertical displacement u_y (mm)", shrink=0.8)
-    _save(fig, path, 80)
+    io.save_figure(fig, path, dpi=80)
     return path

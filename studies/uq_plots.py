@@ -9,15 +9,6 @@ from matplotlib.patches import Patch
 
 from . import io
 
-
-def _save(fig, path, dpi: int) -> None:
-    """To a file-like object (the report embeds it) or atomically to a path (studies.io)."""
-    if hasattr(path, "write"):
-        fig.savefig(path, format="png", dpi=dpi)
-    else:
-        io.save_figure(fig, path, dpi=dpi)
-
-
 __all__ = ["plot_band", "plot_sobol", "plot_mc_hist", "BAND_COLOURS"]
 
 #: Opaque fills, so that the legend patch shows exactly the colour seen on the plot.
@@ -50,7 +41,7 @@ def plot_band(band, path) -> object:
     ax.set_ylabel("fold angle (deg)")
     ax.set_title(f"{band.n} runs per thickness (printing + material scatter)", fontsize=9)
     ax.legend(handles=handles, fontsize=8)
-    _save(fig, path, 110)
+    io.save_figure(fig, path, dpi=110)
     return path
 
 
@@ -69,7 +60,7 @@ def plot_sobol(res, path) -> object:
         ax.set_title(f"{idx} (bars: 95 % CI)")
     axs[0].set_ylabel("share of the fold-angle variance")
     axs[0].legend(fontsize=8)
-    _save(fig, path, 110)
+    io.save_figure(fig, path, dpi=110)
     return path
 
 
@@ -82,5 +73,5 @@ def plot_mc_hist(res, path) -> object:
     ax.set_xlabel("fold angle (deg)")
     ax.set_ylabel("number of runs")
     ax.set_title(f"Monte Carlo, n = {res.mc.n} ({res.mc.n_failed} failed)", fontsize=9)
-    _save(fig, path, 110)
+    io.save_figure(fig, path, dpi=110)
     return path
