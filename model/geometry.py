@@ -104,10 +104,8 @@ def hinge_geometry(panel: str = "fixed", **fields) -> HingeGeometry:
     ``fields`` are :class:`HingeGeometry` fields (defaults from the parameter table); the
     returned geometry's ``panel_thickness`` is the wall height the rule gives.
     """
-    if panel != "fixed":
-        pt, h2, h1 = (fields.get(k, default(k)) for k in ("panel_thickness", "h_pdms", "h_gel"))
-        fields = {**fields, "panel_thickness": wall_height(panel, pt, h2, h1)}
-    return HingeGeometry(**fields)
+    pt, h2, h1 = (fields.get(k, default(k)) for k in ("panel_thickness", "h_pdms", "h_gel"))
+    return HingeGeometry(**{**fields, "panel_thickness": wall_height(panel, pt, h2, h1)})
 
 
 @dataclass(frozen=True)
