@@ -339,6 +339,12 @@ class DiagnosisResult:
         """``y - baseline_pred``."""
         return self.y - self.baseline_pred
 
+    def _ranked(self):
+        """Per candidate, best first: (candidate, adjusted p, delta AICc, Akaike weight, LOO RMSE
+        bootstrap interval)."""
+        return zip(self.candidates, self.p_adjusted, self.delta_aicc, self.akaike_weights,
+                   self.loo_rmse_ci, strict=True)
+
     def to_frame(self) -> pd.DataFrame:
         """Candidate ranking, one row per candidate (best first).
 
@@ -346,17 +352,7 @@ class DiagnosisResult:
         which end); empty when no interval is truncated.
         """
         rows = []
-        for rank, (c, pa, da, w, ci) in enumerate(
-            zip(
-                self.candidates,
-                self.p_adjusted,
-                self.delta_aicc,
-                self.akaike_weights,
-                self.loo_rmse_ci,
-                strict=True,
-            ),
-            start=1,
-        ):
+        for rank, (c, pa, da, w, ci) in enumerate(self._ranked(), start=1):
             rows.append(
                 {
                     "rank": rank,
@@ -383,14 +379,7 @@ class DiagnosisResult:
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable dict (keys listed in the class docstring)."""
         cands = []
-        for c, pa, da, w, ci in zip(
-            self.candidates,
-            self.p_adjusted,
-            self.delta_aicc,
-            self.akaike_weights,
-            self.loo_rmse_ci,
-            strict=True,
-        ):
+        for c, pa, da, w, ci in self._ranked():
             d = c.to_dict(arrays=False)
             d.update(
                 p_adjusted=fnum(pa),
