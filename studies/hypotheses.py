@@ -32,6 +32,7 @@ from foldq.model import (
     FoldSolveError,
     defaults,
     model_version,
+    timoshenko_curvature,
     timoshenko_fold_angle,
 )
 
@@ -230,7 +231,7 @@ def evaluate(v: Variant) -> dict:
             row["s2_min"], row["s2_avg"], row["s2_max"] = th
     row.update(_scores(row))
     if not v.beam:
-        row.update(_mesh_check(model, base))
+        row.update(_mesh_check(model, base, (row["theta_t"], row["s2_avg"])))
     row["n_failed"] = len(failures)
     row["failures"] = "; ".join(failures)
     row["converged_all"] = not failures
@@ -241,15 +242,22 @@ def evaluate(v: Variant) -> dict:
     return row
 
 
-def _mesh_check(model, base: dict) -> dict:
+def _mesh_check(model, base: dict, default_mesh: tuple[float, float]) -> dict:
     """The target and sample 2 (avg E) once more on the twice-refined mesh: largest change (deg)
-    and how many of the two failed there (a crease or other mesh-dependent solution)."""
+    against their default-mesh angles ``default_mesh`` (already solved by :func:`evaluate`; NaN
+    if that solve failed) and how many of the two failed (a crease or other mesh-dependent
+    solution)."""
     gaps, failed = [], 0
-    for hg, hp in (TARGET, SAMPLES[1]):
+    for (hg, hp), a1 in zip((TARGET, SAMPLES[1]), default_mesh, strict=True):
         kw = {**base, "h_gel": hg, "h_pdms": hp, "E_gel": E_COLD[1]}
         try:
-            gaps.append(abs(float(model.angle(**kw, refine=2)) - float(model.angle(**kw))))
+            a2 = float(model.angle(**kw, refine=2))
         except (FoldSolveError, ValueError):
+            failed += 1
+            continue
+        if np.isfinite(a1):
+            gaps.append(abs(a2 - a1))
+        else:
             failed += 1
     return {"refine2_gap": max(gaps) if gaps else float("nan"), "refine2_failed": failed}
 
@@ -336,6 +344,7 @@ class HypothesesResult:
     rows: tuple[dict, ...]
     choice: dict
     config: HypothesesConfig = field(repr=False)
+    end_loss: pd.DataFrame | None = field(default=None, repr=False)
 
     def to_frame(self) -> pd.DataFrame:
         """One row per variant, with the goal checks and the chosen default marked."""
@@ -353,7 +362,41 @@ def run(config: HypothesesConfig | None = None) -> HypothesesResult:
     rows = tuple(evaluate(v) for v in config.variants)
     frame = pd.DataFrame(list(rows))
     choice = choose_default(frame, config.current_default)
-    return HypothesesResult(rows=rows, choice=choice, config=config)
+    return HypothesesResult(rows=rows, choice=choice, config=config, end_loss=end_losses())
+
+
+#: Cases of :func:`end_losses`: name, (h_gel, h_pdms), fold parameters.
+END_LOSS_CASES = (
+    ("target, fixed panel", TARGET, {"panel": "fixed"}),
+    ("sample 2, fixed panel", SAMPLES[1], {"panel": "fixed"}),
+    ("sample 2 gel on the target's PDMS, fixed panel", (SAMPLES[1][0], TARGET[1]),
+     {"panel": "fixed"}),
+    ("sample 2, walls at the gel top (flush)", SAMPLES[1], {"panel": "flush"}),
+    ("sample 2, crown panel", SAMPLES[1], {"panel": "crown"}),
+)
+
+
+def end_losses(widths: tuple[float, float] = (2.0, 4.0)) -> pd.DataFrame:
+    """The angle's decomposition angle = slope (w - loss) in the hinge width w (from rest, avg E).
+
+    Two widths give the slope (deg/mm: the bilayer's curvature) and the loss (mm of hinge length
+    the end zones take); ``beam_ratio`` is the Timoshenko curvature relative to the target's,
+    to set against ``slope`` relative to the first row's. Needs no validation data.
+    """
+    fm = FoldModel(warm=None)
+    k_t = timoshenko_curvature(*TARGET, E_COLD[1], 2000.0, defaults()["swelling_strain"])
+    rows = []
+    for name, (hg, hp), kw in END_LOSS_CASES:
+        a1, a2 = (fm.angle(h_gel=hg, h_pdms=hp, hinge_width=w, **kw) for w in widths)
+        slope = (a2 - a1) / (widths[1] - widths[0])
+        k = timoshenko_curvature(hg, hp, E_COLD[1], 2000.0, defaults()["swelling_strain"])
+        rows.append({"case": name, "h_gel": hg, "h_pdms": hp, **kw,
+                     f"angle_w{widths[0]:g}": a1, f"angle_w{widths[1]:g}": a2,
+                     "slope_deg_per_mm": slope, "loss_mm": widths[0] - a1 / slope,
+                     "beam_ratio": k / k_t})
+    df = pd.DataFrame(rows)
+    df["slope_ratio"] = df["slope_deg_per_mm"] / df["slope_deg_per_mm"].iloc[0]
+    return df
 
 
 def plot(result: HypothesesResult, path) -> None:
@@ -383,10 +426,7 @@ def plot(result: HypothesesResult, path) -> None:
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    if hasattr(path, "write"):
-        fig.savefig(path, format="png", dpi=120)
-    else:
-        _io.save_figure(fig, path, dpi=120)
+    _io.save_figure(fig, path, dpi=120)
 
 
 def load(path: Path) -> HypothesesResult:
@@ -414,6 +454,9 @@ def write(result: HypothesesResult, out: Path, figure: bool = True) -> Path:
     prov.update(model_version=model_version(), model_default=MODEL_DEFAULT)
     text = _io.escape_frame(df).to_csv(index=False, float_format="%.6g")
     _io.write_text(path, f"# provenance: {json.dumps(prov)}\n{text}")
+    if result.end_loss is not None:
+        text = _io.escape_frame(result.end_loss).to_csv(index=False, float_format="%.6g")
+        _io.write_text(out / "end_loss.csv", f"# provenance: {json.dumps(prov)}\n{text}")
     if figure:
         plot(result, out / "hypotheses.png")
     return path

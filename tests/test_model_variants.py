@@ -230,18 +230,12 @@ def test_confining_the_proud_gel_removes_its_end_loss():
     0.45 mm proud and its free end faces cost hinge length (the angle's intercept in the hinge
     width, angle = slope * (w - loss)); raising the walls to the gel top removes most of it,
     while the slope (the curvature of the bilayer) is the same within 2 %."""
-    fm = FoldModel(warm=None)
-    h_gel, h_pdms = SAMPLES[1]
+    from foldq.studies.hypotheses import end_losses
 
-    def slope_loss(**kw):
-        a2, a4 = (fm.angle(h_gel=h_gel, h_pdms=h_pdms, hinge_width=w, **kw) for w in (2.0, 4.0))
-        s = (a4 - a2) / 2.0
-        return s, 2.0 - a2 / s
-
-    s_fixed, loss_fixed = slope_loss(panel="fixed")
-    s_flush, loss_flush = slope_loss(panel="flush")
-    assert loss_fixed > 0.4 and loss_flush < 0.2
-    assert s_flush == pytest.approx(s_fixed, rel=0.02)
+    t = end_losses().set_index("case")
+    fixed, flush = t.loc["sample 2, fixed panel"], t.loc["sample 2, walls at the gel top (flush)"]
+    assert fixed["loss_mm"] > 0.4 and flush["loss_mm"] < 0.2
+    assert flush["slope_deg_per_mm"] == pytest.approx(fixed["slope_deg_per_mm"], rel=0.02)
 
 
 def test_rule_excludes_a_variant_off_on_the_refined_mesh():
