@@ -4,10 +4,13 @@
 ``summary.json`` and the figures (never computes). The stages:
 
 1. Monte Carlo (``n_mc`` random runs): mean, sd, quantiles of the fold angle;
-2. PCE on one Sobol design of ``pce_runs`` runs, basis chosen by leave-one-out error: the
-   primary Sobol indices;
-3. sequential Saltelli (``saltelli_n`` doubled up to ``saltelli_max_n`` or until every 95 % CI
-   half-width is below ``saltelli_tol``): the independent cross-check of the PCE indices;
+2. PCE on the Monte Carlo runs (``pce_on_mc``; or on its own Sobol design of ``pce_runs``
+   runs), basis chosen by leave-one-out error: the primary Sobol indices;
+3. sequential Saltelli on its own runs (``saltelli_n`` doubled up to ``saltelli_max_n`` or until
+   every 95 % CI half-width is below ``saltelli_tol``), by default with the PCE as a control
+   variate (``saltelli_control``, :mod:`uq.sobol_control`): the estimate is still one of the
+   FE model's indices from the FE runs, the PCE only narrows its CIs, so what it checks is
+   the PCE's error in each index;
 4. the band: fold angle vs target gel thickness under printing + material scatter.
 
 Inputs (:class:`InputSpec`, TOML ``[inputs.<name>]`` tables; presets :func:`preset_inputs`),
@@ -204,10 +207,17 @@ class UQFoldConfig:
         Correlated input pairs (needs dependent inputs in ``uq``).
     n_mc : int
         Monte Carlo runs.
+    pce_on_mc : bool
+        Fit the PCE on the Monte Carlo runs (default: no FE runs of its own); False: on a
+        Sobol design of ``pce_runs`` runs.
     pce_runs, pce_max_order, pce_truncations
-        PCE design size, highest order and hyperbolic truncations tried (LOO picks).
+        PCE design size (``pce_on_mc=False`` only), highest order and hyperbolic truncations
+        tried (LOO picks).
     saltelli_n, saltelli_max_n, saltelli_tol
         Saltelli cross-check: first base sample N, largest N, CI half-width tolerance.
+    saltelli_control : bool
+        Use the PCE as a control variate of the Saltelli estimators (default True); the
+        plain estimators' half-widths on the same runs are kept beside them.
     band_values : tuple of float
         Target gel thicknesses of the band (mm); ``band_n`` runs each.
     seed : int
@@ -233,6 +243,8 @@ class UQFoldConfig:
     saltelli_max_n: int = field(default=256, metadata={"min": 2})
     saltelli_tol: float = field(default=0.05, metadata={"min": 0, "open": True})
     pce_runs: int = field(default=150, metadata={"min": 2})
+    pce_on_mc: bool = True
+    saltelli_control: bool = True
     pce_max_order: int = field(default=6, metadata={"min": 1})
     pce_truncations: tuple[float, ...] = field(default=(1.0, 0.75, 0.5),
                                                metadata={"min": 0, "open": True, "max": 1})
@@ -268,14 +280,16 @@ class UQFoldConfig:
         # uq.pce fits order 1 (1 + d terms) only with oversampling x that many runs
         over = inspect.signature(uq.pce).parameters["oversampling"].default
         need = math.ceil(over * (len(names) + 1))
-        if self.pce_runs < need:
-            raise ValueError(f"pce_runs must be >= {need} (a PCE of order 1 in {len(names)} "
-                             f"inputs needs {over:g} x {len(names) + 1} runs), got "
-                             f"{self.pce_runs}")
+        field_, n_pce = ("n_mc", self.n_mc) if self.pce_on_mc else ("pce_runs", self.pce_runs)
+        if n_pce < need:
+            raise ValueError(f"{field_} must be >= {need} (a PCE of order 1 in {len(names)} "
+                             f"inputs needs {over:g} x {len(names) + 1} runs), got {n_pce}"
+                             + (" (the PCE is fitted on the Monte Carlo runs: pce_on_mc)"
+                                if self.pce_on_mc else ""))
 
     @classmethod
     def smoke(cls, **kw) -> UQFoldConfig:
-        base = dict(n_mc=8, saltelli_n=4, saltelli_max_n=4, saltelli_tol=1.0, pce_runs=16,
+        base = dict(n_mc=16, saltelli_n=4, saltelli_max_n=4, saltelli_tol=1.0, pce_runs=16,
                     pce_max_order=1, band_values=(0.5, 0.7), band_n=3, store=None,
                     progress=False)
         return cls(**{**base, **kw})
@@ -284,7 +298,8 @@ class UQFoldConfig:
         """Upper bound of the model evaluations (Saltelli at its largest N)."""
         d = len(self.inputs)
         return (self.n_mc + max(self.saltelli_max_n, self.saltelli_n) * (d + 2)
-                + self.pce_runs + len(self.band_values) * self.band_n)
+                + (0 if self.pce_on_mc else self.pce_runs)
+                + len(self.band_values) * self.band_n)
 
 
 # ----------------------------------------------------------------------------- result
@@ -349,6 +364,11 @@ class UQFoldResult:
             "pce_loo_rmse_deg": float(self.pce.loo_rmse),
             "saltelli_stopped_by": self.saltelli.stopped_by,
             "saltelli_tol": self.config.saltelli_tol,
+            "pce_design": "monte_carlo" if self.config.pce_on_mc else "sobol",
+            "saltelli_control": self.saltelli.control,
+            "saltelli_max_halfwidth": self.saltelli.max_halfwidth,
+            "saltelli_max_halfwidth_plain": None if self.saltelli.S1_ci_plain is None else float(
+                np.max(np.concatenate([self.saltelli.S1_ci_plain, self.saltelli.ST_ci_plain]))),
             "indices": {
                 row.input: {
                     "pce_S1": row.pce_S1, "pce_ST": row.pce_ST,
@@ -393,16 +413,18 @@ def _moments(dist) -> tuple[float, float]:
 
 # ----------------------------------------------------------------------------- run
 def fit_pce_by_loo(prob: uq.Problem, cfg: UQFoldConfig, common: dict,
-                   f=None) -> uq.PCEResult:
-    """PCE on one Sobol design of ``cfg.pce_runs`` FE runs; basis chosen by LOO error.
+                   f=None, ev: uq.Evaluation | None = None) -> uq.PCEResult:
+    """PCE on the runs ``ev`` (the Monte Carlo runs) or, without them, on one Sobol design of
+    ``cfg.pce_runs`` FE runs; basis chosen by LOO error.
 
     For each hyperbolic truncation q in ``cfg.pce_truncations`` ``uq.fit_pce`` picks the order
     by leave-one-out error; the (q, order) with the lowest LOO error is kept. The fits only
     re-analyse the same runs.
     """
-    rng = np.random.default_rng(cfg.seed + 2)
-    design = uq.make_design(prob, cfg.pce_runs, design="sobol", seed=rng)
-    ev = uq.evaluate(f or fold, design, **common)
+    if ev is None:
+        rng = np.random.default_rng(cfg.seed + 2)
+        design = uq.make_design(prob, cfg.pce_runs, design="sobol", seed=rng)
+        ev = uq.evaluate(f or fold, design, **common)
     fits, held = [], []
     for q in cfg.pce_truncations:  # warnings of each fit held: only the kept fit's are shown
         with uq.hold_warnings() as h:
@@ -452,18 +474,25 @@ def run(config: UQFoldConfig | None = None, *,
                                                        seed=cfg.seed), **common)
             st.update(from_store=mc_eval.n - mc_eval.n_computed, failed=mc_eval.n_failed)
         mc = uq.summarize(mc_eval)
-        with bar.stage(f"PCE {cfg.pce_runs} runs", cfg.pce_runs) as st:
-            pc = fit_pce_by_loo(prob, cfg, common, f)
-            st.update(failed=int(pc.n_failed))
+        if cfg.pce_on_mc:
+            pc = fit_pce_by_loo(prob, cfg, common, f, ev=mc_eval)
+            bar.note(f"PCE fitted on the {cfg.n_mc} Monte Carlo runs (no runs of its own): "
+                     f"order {pc.order}, LOO error {pc.loo:.2g}")
+        else:
+            with bar.stage(f"PCE {cfg.pce_runs} runs", cfg.pce_runs) as st:
+                pc = fit_pce_by_loo(prob, cfg, common, f)
+                st.update(failed=int(pc.n_failed))
         # the thickness correlation of the prints, on the surrogate (no FE solves)
         dep = dependence.cached_run(pc, dependence.DependenceConfig(seed=cfg.seed + 4),
                                     dependence_cache, bar) \
             if set(dependence.THICKNESSES) <= set(prob.names) else None
         n_sal = max(cfg.saltelli_max_n, cfg.saltelli_n) * (prob.dimension + 2)
-        label = f"Saltelli N={cfg.saltelli_n}..{max(cfg.saltelli_max_n, cfg.saltelli_n)}"
+        label = (f"Saltelli N={cfg.saltelli_n}..{max(cfg.saltelli_max_n, cfg.saltelli_n)}"
+                 + (" (PCE control variate)" if cfg.saltelli_control else ""))
         with bar.stage(label, n_sal) as st, uq.summarised_warnings(label):
             sal = uq.sobol(f, prob, n_start=cfg.saltelli_n, tol=cfg.saltelli_tol,
-                           max_evals=n_sal, seed=cfg.seed + 1, **common)
+                           max_evals=n_sal, seed=cfg.seed + 1,
+                           control=pc if cfg.saltelli_control else None, **common)
             st.update(runs=int(sal.n_evals), failed=int(sal.n_failed))
         n_band = len(cfg.band_values) * cfg.band_n
         with bar.stage(f"band {len(cfg.band_values)} x {cfg.band_n} runs", n_band) as st, \

@@ -159,7 +159,8 @@ def test_stage_lines_and_quiet(smoke_run, capsys):
 
     _, res, _ = smoke_run
     labels = " | ".join(res.stages)
-    assert "Monte Carlo 8 runs" in labels and "PCE 16 runs" in labels
+    assert "Monte Carlo 16 runs" in labels and "PCE fitted on the 16 Monte Carlo runs" in labels
+    assert "(PCE control variate)" in labels
     assert "Saltelli N=4..4" in labels and "band 2 x 3 runs" in labels
     # a second run from the store says so, per stage
     bar = StudyProgress("x", 10, enabled=True)

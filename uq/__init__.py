@@ -72,6 +72,7 @@ from .sampling import (
 )
 from .shapley import GroupedSobolResult, ShapleyResult, grouped_sobol, shapley_effects
 from .sobol import SobolResult, analyze_sobol, sobol
+from .sobol_control import SobolControl
 from .stagewarnings import HeldWarnings, hold_warnings, summarised_warnings
 from .store import (
     MemoryStore,
@@ -124,6 +125,7 @@ __all__ = [
     "saltelli_design",
     "sobol_design",
     "SobolResult",
+    "SobolControl",
     "analyze_sobol",
     "sobol",
     "HeldWarnings",

@@ -49,6 +49,7 @@ from scipy import stats
 from .evaluate import Evaluation, evaluate
 from .problem import Problem
 from .sampling import SALTELLI_SAMPLERS, saltelli_design, seed_to_int
+from .sobol_control import SobolControl, as_control, controlled_estimates
 from .store import RunStore
 
 logger = logging.getLogger(__name__)
@@ -91,6 +92,11 @@ class SobolResult:
     ci_method : {"replicates", "bootstrap"}
     replicates : int
         Number of independent randomised-QMC replicates (1 for the bootstrap).
+    control : str or None
+        The control variate's name (:mod:`uq.sobol_control`), None for the plain estimators.
+    S1_ci_plain, ST_ci_plain : ndarray or None
+        With a control: the plain estimators' half-widths on the same runs (how much the
+        control narrowed the CIs); None without one.
     """
 
     names: tuple[str, ...]
@@ -109,6 +115,9 @@ class SobolResult:
     history: tuple[dict[str, Any], ...] = field(default_factory=tuple)
     ci_method: str = "bootstrap"
     replicates: int = 1
+    control: str | None = None
+    S1_ci_plain: np.ndarray | None = None
+    ST_ci_plain: np.ndarray | None = None
 
     @property
     def max_halfwidth(self) -> float:
@@ -141,6 +150,9 @@ class SobolResult:
             "history": list(self.history),
             "ci_method": self.ci_method,
             "replicates": self.replicates,
+            "control": self.control,
+            "S1_ci_plain": None if self.S1_ci_plain is None else self.S1_ci_plain.tolist(),
+            "ST_ci_plain": None if self.ST_ci_plain is None else self.ST_ci_plain.tolist(),
         }
 
 
@@ -202,8 +214,17 @@ def _failure_mask(
     return blocks_bad, n_failed
 
 
+def _estimate(blocks: np.ndarray, g_blocks: np.ndarray | None,
+              control: SobolControl | None) -> tuple[np.ndarray, np.ndarray]:
+    """(S1, ST): plain Saltelli 2010 / Jansen, or corrected by the control variate."""
+    if control is None:
+        return _saltelli(blocks)
+    return controlled_estimates(blocks, g_blocks, control)
+
+
 def _replicate_ci(
-    blocks: np.ndarray, labels: np.ndarray, replicates: int, conf_level: float
+    blocks: np.ndarray, labels: np.ndarray, replicates: int, conf_level: float,
+    g_blocks: np.ndarray | None = None, control: SobolControl | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """t-interval half-widths of (S1, ST) from the spread of the per-replicate estimates.
 
@@ -212,12 +233,13 @@ def _replicate_ci(
     """
     est = []
     for r in range(replicates):
-        mine = blocks[labels == r]
-        if mine.shape[0] < 2:
+        mine = labels == r
+        if mine.sum() < 2:
             logger.warning("analyze_sobol: replicate %d has %d complete blocks; skipped", r,
-                           mine.shape[0])
+                           int(mine.sum()))
             continue
-        est.append(np.concatenate(_saltelli(mine)))
+        g = None if g_blocks is None else g_blocks[mine]
+        est.append(np.concatenate(_estimate(blocks[mine], g, control)))
     d = blocks.shape[1] - 2
     if len(est) < 2:
         return np.full(d, np.inf), np.full(d, np.inf)
@@ -253,6 +275,8 @@ def analyze_sobol(
     conf_level: float = 0.95,
     seed: int | np.random.Generator | None = None,
     on_failure: str = "drop",
+    control: Any = None,
+    inputs: np.ndarray | None = None,
 ) -> SobolResult:
     """Sobol' indices from precomputed outputs of a Saltelli design (no model calls).
 
@@ -278,11 +302,20 @@ def analyze_sobol(
         Seed of the bootstrap.
     on_failure : {"drop", "raise"}
         See the module docstring.
+    control : SobolControl or PCEResult, optional
+        A surrogate with exactly known indices used as a control variate
+        (:mod:`uq.sobol_control`): evaluated on the design's inputs, it narrows the CIs by
+        as much as it resembles the model, and leaves the estimators' expectation unchanged.
+    inputs : ndarray, shape (N (d + 2), d), optional
+        The design's inputs, needed with ``control`` when ``outputs`` is an array (an
+        Evaluation carries them).
     """
     _check_analysis_args(num_resamples, conf_level, on_failure, replicates)
     _check_independent(problem)
+    ctrl = as_control(control, problem.dimension)
     if isinstance(outputs, Evaluation):
         failed = outputs.failed if failed is None else failed
+        inputs = outputs.inputs if inputs is None else inputs
         outputs = outputs.outputs
     y = _select_output(np.asarray(outputs, dtype=float), output)
     rows = problem.dimension + 2
@@ -296,12 +329,22 @@ def analyze_sobol(
     n_base = blocks.shape[0]
     if n_base < 2:
         raise ValueError(f"only {n_base} complete Saltelli blocks left; need at least 2")
-    s1, st = _saltelli(blocks)
+    g_blocks = None if ctrl is None else _control_blocks(ctrl, inputs, y.size, rows,
+                                                         problem.dimension)[~blocks_bad]
+    s1, st = _estimate(blocks, g_blocks, ctrl)
+    labels = None
     if replicates is not None:
         labels = (np.arange(blocks_bad.size) % replicates)[~blocks_bad]
-        s1_ci, st_ci = _replicate_ci(blocks, labels, replicates, conf_level)
-    else:
+        s1_ci, st_ci = _replicate_ci(blocks, labels, replicates, conf_level, g_blocks, ctrl)
+    elif ctrl is None:
         s1_ci, st_ci = _bootstrap_ci(problem, blocks, num_resamples, conf_level, seed)
+    else:
+        s1_ci, st_ci = _bootstrap_ci_controlled(blocks, g_blocks, ctrl, num_resamples,
+                                                conf_level, seed)
+    plain = (None, None)
+    if ctrl is not None:
+        plain = (_replicate_ci(blocks, labels, replicates, conf_level) if labels is not None
+                 else _bootstrap_ci(problem, blocks, num_resamples, conf_level, seed))
     return SobolResult(
         names=problem.names,
         S1=s1,
@@ -315,7 +358,36 @@ def analyze_sobol(
         conf_level=float(conf_level),
         ci_method="bootstrap" if replicates is None else "replicates",
         replicates=1 if replicates is None else int(replicates),
+        control=None if ctrl is None else ctrl.name,
+        S1_ci_plain=plain[0],
+        ST_ci_plain=plain[1],
     )
+
+
+def _control_blocks(ctrl: SobolControl, inputs, n: int, rows: int, d: int) -> np.ndarray:
+    """The control's outputs on the design, as blocks ``(N, d + 2)``."""
+    if inputs is None:
+        raise ValueError("control needs the design's inputs: pass an Evaluation or inputs=")
+    x = np.asarray(inputs, dtype=float)
+    if x.shape != (n, d):
+        raise ValueError(f"inputs must have shape ({n}, {d}), got {x.shape}")
+    g = np.asarray(ctrl.predict(x), dtype=float).reshape(-1)
+    if g.shape != (n,) or not np.all(np.isfinite(g)):
+        raise ValueError(f"control.predict must return {n} finite values, got shape {g.shape}")
+    return g.reshape(-1, rows)
+
+
+def _bootstrap_ci_controlled(blocks, g_blocks, ctrl, num_resamples, conf_level, seed):
+    """``z * bootstrap sd`` half-widths of the controlled estimators (blocks resampled)."""
+    rng = np.random.default_rng(seed)
+    n = blocks.shape[0]
+    est = []
+    for _ in range(num_resamples):
+        i = rng.integers(0, n, n)
+        est.append(np.concatenate(controlled_estimates(blocks[i], g_blocks[i], ctrl)))
+    hw = stats.norm.ppf(0.5 + conf_level / 2) * np.std(est, axis=0, ddof=1)
+    d = blocks.shape[1] - 2
+    return hw[:d], hw[d:]
 
 
 def _bootstrap_ci(
@@ -384,6 +456,7 @@ def sobol(
     conf_level: float = 0.95,
     on_failure: str = "drop",
     chunksize: int = 1,
+    control: Any = None,
 ) -> SobolResult:
     """Sequential Saltelli/Sobol' analysis of ``f`` until every CI half-width < ``tol``.
 
@@ -414,10 +487,13 @@ def sobol(
         whose half-width happens to be small (and stops the run) is rarer.
     progress, model_id, chunksize
         Passed to :func:`uq.evaluate.evaluate`.
-    output, num_resamples, conf_level, on_failure
-        Passed to :func:`analyze_sobol`.
+    output, num_resamples, conf_level, on_failure, control
+        Passed to :func:`analyze_sobol`. With ``control`` (e.g. a PCE of ``f`` fitted on
+        other runs) the stopping rule applies to the controlled CIs; each stage's history
+        also records the plain estimators' largest half-width on the same runs.
     """
     rows = problem.dimension + 2
+    control = as_control(control, problem.dimension)
     if isinstance(n_start, bool) or not isinstance(n_start, int) or n_start < 2:
         raise ValueError(f"n_start must be an integer >= 2, got {n_start!r}")
     if not (isinstance(tol, (int, float)) and tol > 0):
@@ -450,10 +526,16 @@ def sobol(
     while True:
         res = analyze_sobol(problem, ev, output=output, replicates=reps,
                             num_resamples=num_resamples, conf_level=conf_level, seed=boot_seed,
-                            on_failure=on_failure)
+                            on_failure=on_failure, control=control)
         hw = res.max_halfwidth
-        history.append({"n_base": n_base, "n_evals": ev.n, "max_halfwidth": hw})
-        logger.info("sobol: N=%d, %d evaluations, max CI half-width %.4g", n_base, ev.n, hw)
+        stage = {"n_base": n_base, "n_evals": ev.n, "max_halfwidth": hw}
+        if control is not None:
+            stage["max_halfwidth_plain"] = float(np.max(np.concatenate(
+                [res.S1_ci_plain, res.ST_ci_plain])))
+        history.append(stage)
+        logger.info("sobol: N=%d, %d evaluations, max CI half-width %.4g%s", n_base, ev.n, hw,
+                    "" if control is None else
+                    f" (plain {stage['max_halfwidth_plain']:.4g}, control {control.name})")
         if hw < tol:
             stopped_by = "tolerance"
             break

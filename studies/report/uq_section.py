@@ -80,10 +80,18 @@ def _sobol(res) -> str:
     n_agree = sum(v["S1"] + v["ST"] for v in agree.values())
     stop = ("every CI half-width fell below the tolerance"
             if s["saltelli_stopped_by"] == "tolerance" else "its run budget was spent")
-    runs = (f"PCE from {s['pce_runs']} FE runs (primary); Saltelli cross-check from "
-            f"{s['saltelli_runs']} FE runs, stopped because {stop} (tolerance "
-            f"{s['saltelli_tol']:g}). The PCE value lies within the Saltelli 95 % CI for "
-            f"{n_agree} of {2 * len(agree)} indices.")
+    on = ("the Monte Carlo runs" if s.get("pce_design") == "monte_carlo" else "its own design")
+    runs = (f"PCE from {s['pce_runs']} FE runs ({on}; the primary estimate); Saltelli "
+            f"cross-check from {s['saltelli_runs']} further FE runs, stopped because {stop} "
+            f"(tolerance {s['saltelli_tol']:g}). ")
+    if s.get("saltelli_control"):
+        runs += (f"The Saltelli estimates use the PCE as a control variate: they are still "
+                 f"estimates of the FE model's indices from the FE runs, and their intervals "
+                 f"measure how far the PCE's indices can be off (largest half-width "
+                 f"{s['saltelli_max_halfwidth']:.3f}; the plain estimators on the same runs: "
+                 f"{s['saltelli_max_halfwidth_plain']:.3f}). ")
+    runs += (f"The PCE value lies within the Saltelli 95 % CI for {n_agree} of "
+             f"{2 * len(agree)} indices.")
     fig = figure_of(plot_sobol, res, alt="Sobol indices",
                     text="First-order (S1) and total (ST) indices by both methods; error bars "
                          "are 95 % confidence intervals.")
