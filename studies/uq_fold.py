@@ -239,7 +239,7 @@ class UQFoldConfig:
     inputs: tuple[InputSpec, ...] = field(default_factory=lambda: preset_inputs("printed"))
     correlation: tuple[tuple[str, str, float], ...] = ()
     n_mc: int = field(default=512, metadata={"min": 2})
-    saltelli_n: int = field(default=64, metadata={"min": 2})
+    saltelli_n: int = field(default=32, metadata={"min": 2})
     saltelli_max_n: int = field(default=256, metadata={"min": 2})
     saltelli_tol: float = field(default=0.05, metadata={"min": 0, "open": True})
     pce_runs: int = field(default=150, metadata={"min": 2})

@@ -106,3 +106,14 @@ def save(folder: Path | None, section: str, k: str, result: Any) -> None:
         os.replace(tmp, _file(folder, section))
     except Exception as err:  # noqa: BLE001 - the report goes on without a cache
         log.warning("report cache %s not saved: %s", section, err)
+
+
+def dumps(result: Any) -> bytes:
+    """``result`` as bytes with the cache's pickler (closures too): to pass a study's result
+    from a worker process, whose own pickling cannot send closures."""
+    return _pickler.dumps(result, protocol=pickle.HIGHEST_PROTOCOL)
+
+
+def loads(data: bytes) -> Any:
+    """Inverse of :func:`dumps`."""
+    return _pickler.loads(data)

@@ -1,8 +1,9 @@
 """Run the report's studies (cached ones reused), write their files and the page.
 
-Order: the model benchmark first (alone on the machine), then the paper study in a worker
-process while the UQ and discrepancy studies run in this one; every section is rendered from
-the study's result object. The paper, discrepancy and benchmark results are kept in the
+Order: the model benchmark first (alone on the machine), then the paper study and after it the
+discrepancy study in one worker process while the UQ study runs in this one (the UQ study is
+the longest, so the other two finish beside it); every section is rendered from the study's
+result object. The paper, discrepancy and benchmark results are kept in the
 report cache (:mod:`studies.report.cache`); the UQ study always re-runs its analysis, its FE
 runs come from the run store.
 """
@@ -95,6 +96,16 @@ def _run_paper(paper_cfg, position: int = 0):
         raise RuntimeError(f"{type(err).__name__}: {err}") from None
 
 
+def _run_discrepancy(dcfg):
+    """The discrepancy study in the worker process (after the paper study)."""
+    from .. import discrepancy
+
+    try:  # as bytes: its candidates' predictors are closures, which only dill sends
+        return cache.dumps(discrepancy.run(dcfg))
+    except Exception as err:  # noqa: BLE001 - re-raised picklable, shown on the page
+        raise RuntimeError(f"{type(err).__name__}: {err}") from None
+
+
 # --------------------------------------------------------------------------- sections
 class _Run:
     """State of one report run: results, statuses, rendered parts."""
@@ -167,16 +178,24 @@ def _uq(r: _Run) -> None:
     r.done("uq", res, None, False, t0)
 
 
-def _discrepancy(r: _Run) -> None:
+def _discrepancy_key(cfg: ReportConfig) -> str:
+    dcfg = discrepancy_config(cfg)
+    return cache.key("discrepancy", dcfg, (Path(dcfg.data),))
+
+
+def _discrepancy(r: _Run, job: cf.Future | None = None, t0: float | None = None) -> None:
+    """The discrepancy section: from the cache, from ``job`` (the worker), or computed here."""
     from .. import discrepancy
 
-    t0 = time.perf_counter()
+    t0 = time.perf_counter() if t0 is None else t0
     dcfg = discrepancy_config(r.cfg)
-    key = cache.key("discrepancy", dcfg, (Path(dcfg.data),))
+    key = _discrepancy_key(r.cfg)
     try:
-        res = r.cached("discrepancy", key)
+        res = None if job is not None else r.cached("discrepancy", key)
         hit = res is not None
-        if not hit:
+        if job is not None:
+            res = cache.loads(job.result())
+        elif not hit:
             r.say("discrepancy: fitting the candidate mechanisms")
             res = discrepancy.run(dcfg)
         discrepancy.write(res, r.out / "discrepancy")
@@ -231,7 +250,7 @@ def run(config: ReportConfig | None = None) -> ReportResult:
             _bench(r)
         except Exception as err:  # noqa: BLE001 - shown on the page
             r.fail("bench", err, t0)
-    pool, job, pkey, t_paper = None, None, None, time.perf_counter()
+    pool, job, djob, pkey, t_paper = None, None, None, None, time.perf_counter()
     if "paper" in cfg.sections:
         try:
             pkey = cache.key("paper", paper_config(cfg))
@@ -246,14 +265,27 @@ def run(config: ReportConfig | None = None) -> ReportResult:
                 _paper_finish(r, _run_paper(paper_config(cfg)), pkey, False, t_paper)
         except Exception as err:  # noqa: BLE001
             r.fail("paper", err, t_paper, pkey)
+    t_disc = time.perf_counter()
+    if "discrepancy" in cfg.sections and cfg.parallel:
+        try:  # not cached: queued in the worker behind the paper study
+            if r.cached("discrepancy", _discrepancy_key(cfg)) is None:
+                pool = pool or cf.ProcessPoolExecutor(max_workers=1)
+                r.say("discrepancy: queued in the worker process")
+                djob = pool.submit(_run_discrepancy, discrepancy_config(cfg))
+        except Exception as err:  # noqa: BLE001
+            r.fail("discrepancy", err, t_disc)
     try:
-        for name, fn in (("uq", _uq), ("discrepancy", _discrepancy)):
-            if name in cfg.sections:
-                t0 = time.perf_counter()
-                try:
-                    fn(r)
-                except Exception as err:  # noqa: BLE001
-                    r.fail(name, err, t0)
+        if "uq" in cfg.sections:
+            t0 = time.perf_counter()
+            try:
+                _uq(r)
+            except Exception as err:  # noqa: BLE001
+                r.fail("uq", err, t0)
+        if "discrepancy" in cfg.sections and "discrepancy" not in r.status:
+            try:
+                _discrepancy(r, djob, t_disc if djob is not None else None)
+            except Exception as err:  # noqa: BLE001
+                r.fail("discrepancy", err, t_disc)
         if job is not None:
             try:
                 _paper_finish(r, job.result(), pkey, False, t_paper)
