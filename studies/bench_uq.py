@@ -16,6 +16,10 @@ seeds:
 * **Saltelli**: coverage of the 95 % CIs and the ratio max half-width / max actual error at
   N = 256..4096 (16 randomised-QMC replicates), and the old single-scramble bootstrap ratio.
 * **Sequential driver**: ``uq.sobol(tol=0.05)`` stop reason, runs and actual error.
+* **Control variate** (``uq.SobolControl``): the same coverage and half-widths with a PCE of
+  the function as control, for a good surrogate (sparse PCE up to order 6 on 300 Sobol' points)
+  and a linear one (order 1, blind to interactions), at N = 32, 64, 256; beside them the
+  plain estimators' half-widths on the same runs.
 
 OpenTURNS is optional and never a runtime dependency of foldq.
 """
@@ -56,6 +60,9 @@ class BenchUQConfig:
     replicates: int = 16
     seq_tol: float = 0.05
     reference_n: int = 2**16
+    control_n: tuple[int, ...] = (32, 64, 256)
+    control_seeds: int = 100
+    control_surrogates: tuple[tuple[str, int, int], ...] = (("good", 300, 6), ("linear", 300, 1))
     openturns: bool = True
     workers: int = 2
 
@@ -63,7 +70,8 @@ class BenchUQConfig:
     def smoke(cls) -> BenchUQConfig:
         """A seconds-long configuration for the tests."""
         return cls(seeds=(0,), pce_grid=(50, 100), saltelli_n=(256,), coverage_seeds=3,
-                   reference_n=2**10, openturns=False, workers=1)
+                   reference_n=2**10, openturns=False, workers=1, control_n=(32,),
+                   control_seeds=3, control_surrogates=(("good", 200, 6),))
 
 
 @dataclass(frozen=True)
@@ -232,6 +240,51 @@ def bench_saltelli(cases: list[Case], cfg: BenchUQConfig) -> dict[str, Any]:
     return out
 
 
+def _surrogate(case: Case, n: int, order: int) -> uq.PCEResult:
+    """A PCE of ``case.f`` on ``n`` scrambled Sobol' points (seed 7, not a coverage seed)."""
+    design = uq.make_design(case.problem, n, design="sobol", seed=7)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # the linear one is poor on purpose
+        return uq.fit_pce(case.problem, design.values, case.f(design.values),
+                          max_order=order, seed=7)
+
+
+def bench_control(cases: list[Case], cfg: BenchUQConfig) -> dict[str, Any]:
+    """Coverage and half-widths of the Saltelli CIs with a PCE control variate."""
+    out: dict[str, Any] = {}
+    for case in cases:
+        per: dict[str, Any] = {}
+        for label, n_train, order in cfg.control_surrogates:
+            pc = _surrogate(case, n_train, order)
+            rows = []
+            for n in cfg.control_n:
+                hits = total = 0
+                hws, plain, errs = [], [], []
+                for seed in range(cfg.control_seeds):
+                    design = uq.saltelli_design(case.problem, n, 1000 + seed,
+                                                replicates=cfg.replicates)
+                    res = uq.analyze_sobol(case.problem, case.f(design.values),
+                                           replicates=cfg.replicates, control=pc,
+                                           inputs=design.values)
+                    err = np.abs(np.concatenate([res.S1 - case.S1, res.ST - case.ST]))
+                    hw = np.concatenate([res.S1_ci, res.ST_ci])
+                    hits += int((err <= hw).sum())
+                    total += err.size
+                    hws.append(float(hw.max()))
+                    errs.append(float(err.max()))
+                    plain.append(float(max(res.S1_ci_plain.max(), res.ST_ci_plain.max())))
+                rows.append({"n_base": n, "runs": n * (case.problem.dimension + 2),
+                             "coverage": hits / total,
+                             "median_max_halfwidth": float(np.median(hws)),
+                             "median_max_halfwidth_plain": float(np.median(plain)),
+                             "median_max_error": float(np.median(errs))})
+            per[label] = {"pce_runs": n_train, "pce_order": int(pc.order),
+                          "pce_loo": float(pc.loo), "rows": rows}
+        out[case.name] = {"replicates": cfg.replicates, "seeds": cfg.control_seeds,
+                          "surrogates": per}
+    return out
+
+
 def bench_sequential(cfg: BenchUQConfig) -> dict[str, Any]:
     """``uq.sobol(tol=cfg.seq_tol)`` with its defaults on the per-point analytic models."""
     g8 = bm.sobol_g_benchmark(G8_A)
@@ -253,7 +306,7 @@ def bench_sequential(cfg: BenchUQConfig) -> dict[str, Any]:
 
 
 def run(config: BenchUQConfig | None = None) -> dict[str, Any]:
-    """All three benchmarks; returns the JSON-ready result (never writes)."""
+    """All the benchmarks; returns the JSON-ready result (never writes)."""
     cfg = config or BenchUQConfig()
     use_ot = cfg.openturns and _has_openturns()
     t0 = time.perf_counter()
@@ -263,6 +316,7 @@ def run(config: BenchUQConfig | None = None) -> dict[str, Any]:
         "pce_unseen": bench_pce(_unseen_cases(cfg), cfg, use_ot),
         "saltelli": bench_saltelli(analytic, cfg),
         "sequential": bench_sequential(cfg),
+        "control": bench_control(analytic, cfg),
         "openturns": _openturns_version() if use_ot else None,
         "config": asdict(cfg),
     }

@@ -89,7 +89,10 @@ def test_bench_uq_smoke_run_has_every_section():
     from foldq.studies import bench_uq
 
     res = bench_uq.run(bench_uq.BenchUQConfig.smoke())
-    assert set(res) >= {"pce", "pce_unseen", "saltelli", "sequential", "config"}
+    assert set(res) >= {"pce", "pce_unseen", "saltelli", "sequential", "control", "config"}
+    ctl = res["control"]["ishigami"]["surrogates"]["good"]["rows"][0]
+    assert 0 <= ctl["coverage"] <= 1
+    assert ctl["median_max_halfwidth"] < ctl["median_max_halfwidth_plain"]
     assert set(res["pce"]) == {"ishigami", "sobol_g8"}
     assert set(res["pce_unseen"]) == {"borehole", "sobol_g6_other_a"}
     seq = res["sequential"]["ishigami"]
