@@ -170,14 +170,17 @@ def _study_text(outcome) -> str:
     where = f"; wrote {outcome.out}" if outcome.out is not None else ""
     if outcome.kind == "uq_fold":
         f = s["failed"]
-        n_failed = f["mc"] + f["saltelli"] + f["pce"] + sum(f["band"])
         cfg = outcome.result.config
-        n = (outcome.result.mc_eval.n + s["saltelli_runs"] + s["pce_runs"]
+        on_mc = s.get("pce_design") == "monte_carlo"  # the PCE's runs are the MC runs then
+        n_failed = f["mc"] + f["saltelli"] + (0 if on_mc else f["pce"]) + sum(f["band"])
+        n = (outcome.result.mc_eval.n + s["saltelli_runs"] + (0 if on_mc else s["pce_runs"])
              + len(cfg.band_values) * cfg.band_n)
+        pce = (f"PCE on the {s['pce_runs']} Monte Carlo runs" if on_mc
+               else f"PCE {s['pce_runs']} runs")
+        ctl = ", PCE control variate" if s.get("saltelli_control") else ""
         lines = [f"uq_fold: {n} evaluations ({n_failed} failed) in {s['wall_s']:.1f} s{where}",
-                 f"  Saltelli {s['saltelli_runs']} runs (stopped by {s['saltelli_stopped_by']}),"
-                 f" PCE {s['pce_runs']} runs, order {s['pce_order']}, "
-                 f"LOO error {s['pce_loo_error']:.3g}"]
+                 f"  Saltelli {s['saltelli_runs']} runs (stopped by {s['saltelli_stopped_by']}"
+                 f"{ctl}), {pce}, order {s['pce_order']}, LOO error {s['pce_loo_error']:.3g}"]
         for name, d in s["indices"].items():
             lines.append(f"  {name:16s} S1 {d['saltelli_S1']:7.3f} +/- {d['saltelli_S1_ci']:.3f}"
                          f"  ST {d['saltelli_ST']:7.3f} +/- {d['saltelli_ST_ci']:.3f}"

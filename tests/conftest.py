@@ -36,7 +36,8 @@ def tiny_uq_fold_toml(out: str = "out") -> str:
 
     Saltelli N = 4: uq.sobol's randomised QMC needs 2 replicates x a power of 2 per stage;
     seed 8: none of its 49 points is a non-converging solve (seed 7 drew one at
-    h_gel = 0.315 mm, leaving a replicate with too few Saltelli blocks).
+    h_gel = 0.315 mm, leaving a replicate with too few Saltelli blocks). The PCE has its own
+    11 runs (``pce_on_mc = false``): 4 Monte Carlo runs are too few to fit it on.
     """
     return f"""
 [study]
@@ -52,6 +53,7 @@ n_mc = 4
 saltelli_n = 4
 saltelli_max_n = 4
 saltelli_tol = 1.0
+pce_on_mc = false
 pce_runs = 11
 pce_max_order = 1
 band_values = [0.6]
