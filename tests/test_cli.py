@@ -88,7 +88,7 @@ def test_bundled_configs_load_into_the_study_configs():
     assert config.load("uq_fold").config == uq_fold.UQFoldConfig()
     smoke = config.load("configs/uq_fold_smoke.toml")
     assert smoke.executor == "serial"
-    assert smoke.config.n_mc == 8 and smoke.config.band_values == (0.5, 0.7)
+    assert smoke.config.n_mc == 16 and smoke.config.band_values == (0.5, 0.7)
     d = config.load("discrepancy_paper.toml")
     assert d.kind == "discrepancy"
     assert d.config.mechanisms == discrepancy.DiscrepancyConfig().mechanisms
