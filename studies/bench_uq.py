@@ -18,8 +18,8 @@ seeds:
 * **Sequential driver**: ``uq.sobol(tol=0.05)`` stop reason, runs and actual error.
 * **Control variate** (``uq.SobolControl``): the same coverage and half-widths with a PCE of
   the function as control, for a good surrogate (sparse PCE up to order 6 on 300 Sobol' points)
-  and a linear one (order 1, blind to interactions), at N = 32, 64, 256; beside them the
-  plain estimators' half-widths on the same runs.
+  and a linear one (order 1, blind to interactions), at N = 32 (16 scrambles of 2 points, and
+  8 of 4), 64 and 256; beside them the plain estimators' half-widths on the same runs.
 
 OpenTURNS is optional and never a runtime dependency of foldq.
 """
@@ -60,7 +60,8 @@ class BenchUQConfig:
     replicates: int = 16
     seq_tol: float = 0.05
     reference_n: int = 2**16
-    control_n: tuple[int, ...] = (32, 64, 256)
+    #: (N, replicates): 2 and 4 points per scramble at N = 32 (uq.sobol's default is 4)
+    control_stages: tuple[tuple[int, int], ...] = ((32, 16), (32, 8), (64, 16), (256, 16))
     control_seeds: int = 100
     control_surrogates: tuple[tuple[str, int, int], ...] = (("good", 300, 6), ("linear", 300, 1))
     openturns: bool = True
@@ -70,7 +71,7 @@ class BenchUQConfig:
     def smoke(cls) -> BenchUQConfig:
         """A seconds-long configuration for the tests."""
         return cls(seeds=(0,), pce_grid=(50, 100), saltelli_n=(256,), coverage_seeds=3,
-                   reference_n=2**10, openturns=False, workers=1, control_n=(32,),
+                   reference_n=2**10, openturns=False, workers=1, control_stages=((32, 8),),
                    control_seeds=3, control_surrogates=(("good", 200, 6),))
 
 
@@ -257,15 +258,13 @@ def bench_control(cases: list[Case], cfg: BenchUQConfig) -> dict[str, Any]:
         for label, n_train, order in cfg.control_surrogates:
             pc = _surrogate(case, n_train, order)
             rows = []
-            for n in cfg.control_n:
+            for n, reps in cfg.control_stages:
                 hits = total = 0
                 hws, plain, errs = [], [], []
                 for seed in range(cfg.control_seeds):
-                    design = uq.saltelli_design(case.problem, n, 1000 + seed,
-                                                replicates=cfg.replicates)
+                    design = uq.saltelli_design(case.problem, n, 1000 + seed, replicates=reps)
                     res = uq.analyze_sobol(case.problem, case.f(design.values),
-                                           replicates=cfg.replicates, control=pc,
-                                           inputs=design.values)
+                                           replicates=reps, control=pc, inputs=design.values)
                     err = np.abs(np.concatenate([res.S1 - case.S1, res.ST - case.ST]))
                     hw = np.concatenate([res.S1_ci, res.ST_ci])
                     hits += int((err <= hw).sum())
@@ -273,15 +272,15 @@ def bench_control(cases: list[Case], cfg: BenchUQConfig) -> dict[str, Any]:
                     hws.append(float(hw.max()))
                     errs.append(float(err.max()))
                     plain.append(float(max(res.S1_ci_plain.max(), res.ST_ci_plain.max())))
-                rows.append({"n_base": n, "runs": n * (case.problem.dimension + 2),
+                rows.append({"n_base": n, "replicates": reps,
+                             "runs": n * (case.problem.dimension + 2),
                              "coverage": hits / total,
                              "median_max_halfwidth": float(np.median(hws)),
                              "median_max_halfwidth_plain": float(np.median(plain)),
                              "median_max_error": float(np.median(errs))})
             per[label] = {"pce_runs": n_train, "pce_order": int(pc.order),
                           "pce_loo": float(pc.loo), "rows": rows}
-        out[case.name] = {"replicates": cfg.replicates, "seeds": cfg.control_seeds,
-                          "surrogates": per}
+        out[case.name] = {"seeds": cfg.control_seeds, "surrogates": per}
     return out
 
 

@@ -145,3 +145,9 @@ def test_sobol_control_fields(kw, field):
     base = dict(predict=lambda a: a[:, 0], variance=1.0, S1=np.zeros(3), ST=np.zeros(3))
     with pytest.raises(ValueError, match=field):
         SobolControl(**{**base, **kw})
+
+
+def test_default_replicates_keep_four_points_per_scramble():
+    from foldq.uq.sobol import default_replicates
+
+    assert [default_replicates(n) for n in (4, 8, 16, 32, 64, 256)] == [2, 2, 4, 8, 16, 16]

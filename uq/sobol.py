@@ -54,11 +54,21 @@ from .store import RunStore
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["SobolResult", "sobol", "analyze_sobol"]
+__all__ = ["SobolResult", "sobol", "analyze_sobol", "default_replicates"]
 
 _ON_FAILURE = ("drop", "raise")
 DEFAULT_REPLICATES = 16
-"""Default number of independent scrambles of the sequential driver."""
+"""Default (largest) number of independent scrambles of the sequential driver."""
+MIN_PER_REPLICATE = 4
+"""Base points per scramble the default keeps when ``n_start`` is small: with 2 points per
+scramble the t-intervals of the controlled estimators covered 0.91-0.93 instead of 0.95 on
+Ishigami and Sobol' G (``results/bench_uq.json``, 100 seeds), with 4 they cover 0.95."""
+
+
+def default_replicates(n_start: int) -> int:
+    """Scrambles the sequential driver uses for a first stage of ``n_start`` base points:
+    ``min(16, n_start // 4)``, at least 2."""
+    return max(2, min(DEFAULT_REPLICATES, n_start // MIN_PER_REPLICATE))
 
 
 @dataclass(frozen=True)
@@ -431,7 +441,7 @@ def _resolve_replicates(design: str, replicates: int | None, n_start: int) -> in
             raise ValueError("replicates applies to design='sobol' only (random uses bootstrap)")
         return None
     if replicates is None:
-        return max(2, min(DEFAULT_REPLICATES, n_start // 2))
+        return default_replicates(n_start)
     if isinstance(replicates, bool) or not isinstance(replicates, int) or replicates < 2:
         raise ValueError(f"replicates must be an integer >= 2, got {replicates!r}")
     return replicates
@@ -482,9 +492,10 @@ def sobol(
         Randomised QMC (``replicates`` independently scrambled Sobol' sequences, CIs from
         the replicate spread) or plain Monte Carlo (bootstrap CIs).
     replicates : int, optional
-        Number of scrambles ``R >= 2`` (design "sobol"); default ``min(16, n_start // 2)``.
-        16 rather than fewer: the t-interval then has 15 degrees of freedom, so a stage
-        whose half-width happens to be small (and stops the run) is rarer.
+        Number of scrambles ``R >= 2`` (design "sobol"); default :func:`default_replicates`,
+        ``min(16, n_start // 4)``. 16 rather than fewer: the t-interval then has 15 degrees of
+        freedom, so a stage whose half-width happens to be small (and stops the run) is
+        rarer; at least 4 base points per scramble, because with 2 the intervals under-cover.
     progress, model_id, chunksize
         Passed to :func:`uq.evaluate.evaluate`.
     output, num_resamples, conf_level, on_failure, control
