@@ -250,7 +250,7 @@ class UQFoldConfig:
                                                metadata={"min": 0, "open": True, "max": 1})
     band_values: tuple[float, ...] = field(default=(0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0),
                                            metadata={"min": 0, "open": True})
-    band_n: int = field(default=64, metadata={"min": 2})
+    band_n: int = field(default=48, metadata={"min": 2})
     seed: int = field(default=20221214, metadata={"min": 0})
     executor: Any = None
     store: Path | None = field(default_factory=default_store)
