@@ -359,6 +359,38 @@ def test_dead_worker_is_worker_lost_and_nothing_stored(tmp_path):
     assert len(store) == 0
 
 
+def test_worker_dying_while_tasks_are_submitted_is_worker_lost_too():
+    """A worker that dies before every task is submitted makes ``submit`` itself raise
+    BrokenProcessPool (a race: about 1 in 20 runs of 200 one-point tasks came out as that raw
+    exception); the runner turns it into the same WorkerLost. Forced here with a pool whose
+    second ``submit`` finds it broken."""
+    import concurrent.futures.process as cfp
+
+    from foldq.uq.evaluate import WorkerLost
+    from foldq.uq.runner import Runner
+
+    class BreaksOnSecondSubmit:
+        calls = 0
+
+        def submit(self, fn, *args):
+            self.calls += 1
+            if self.calls == 2:
+                raise cfp.BrokenProcessPool("A child process terminated abruptly")
+            fu = cf.Future()
+            fu.set_result(fn(*args))
+            return fu
+
+    runner = Runner("m", [{"x": 0.0}, {"x": 1.0}], None, [None, None], _NoBar())
+    tasks = [(lambda: [None], (), [[0]]), (lambda: [None], (), [[1]])]
+    with pytest.raises(WorkerLost, match="worker process died .* 0 of 2 points are done"):
+        runner.pool(BreaksOnSecondSubmit(), tasks, cancel=False)
+
+
+class _NoBar:
+    def update(self, n):
+        pass
+
+
 # ------------------------------------------------------------------ batch models
 def ishigami_batch(X, a=7.0, b=0.1):
     """Vectorised Ishigami; NaN where x1 > 2 with a reason."""

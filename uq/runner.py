@@ -155,11 +155,25 @@ class Runner:
                 self.record(g, out)
             self.bar.update(len(groups))
 
+    def _lost(self, exc: BaseException) -> WorkerLost:
+        done = sum(o is not None for o in self.outcomes)
+        return WorkerLost(
+            f"model {self.mid}: a worker process died (killed, or out of memory) with points "
+            f"in flight ({type(exc).__name__}); {done} of {len(self.outcomes)} points are done "
+            "(stored if a store is used), rerun to compute the rest")
+
     def pool(self, pool: Any, tasks: list, cancel: bool = True) -> None:
         """Submit every task and record results as they complete (``cancel``: cancel the
         futures left when interrupted; not for a pool whose workers are killed instead)."""
-        futures = {pool.submit(fn, *args): groups for fn, args, groups in tasks}
+        futures: dict = {}
         try:
+            for fn, args, groups in tasks:
+                # a worker that dies while tasks are still being submitted breaks the pool
+                # here already: the same WorkerLost as when a result is collected
+                try:
+                    futures[pool.submit(fn, *args)] = groups
+                except cf.BrokenExecutor as exc:
+                    raise self._lost(exc) from None
             for fu in as_completed_any(list(futures)):
                 groups = futures[fu]
                 try:
@@ -168,12 +182,7 @@ class Runner:
                     raise ValueError(f"could not send the model to the executor ({exc}); "
                                      f"{_PICKLE_HINT}") from exc
                 except cf.BrokenExecutor as exc:
-                    done = sum(o is not None for o in self.outcomes)
-                    raise WorkerLost(
-                        f"model {self.mid}: a worker process died (killed, or out of memory) "
-                        f"with points in flight ({type(exc).__name__}); {done} of "
-                        f"{len(self.outcomes)} points are done (stored if a store is used), "
-                        "rerun to compute the rest") from None
+                    raise self._lost(exc) from None
                 for g, out in zip(groups, results, strict=True):
                     self.record(g, out)
                 self.bar.update(len(groups))
