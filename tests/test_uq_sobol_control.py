@@ -123,6 +123,8 @@ def test_sequential_driver_with_a_control_stops_earlier():
     (dict(control=SobolControl(lambda a: np.zeros(len(a)), 1.0, np.zeros(2), np.zeros(2))),
      "indices for 2 inputs"),
     (dict(control=object()), "SobolControl or have"),
+    (dict(control=SobolControl(lambda a: np.zeros(len(a)), 1.0, np.zeros(3), np.zeros(3),
+                               names=("x2", "x1", "x3"))), "not the problem's"),
     (dict(control=SobolControl(lambda a: np.zeros(len(a)), 0.0, np.zeros(3), np.zeros(3)),
           inputs=None), "needs the design's inputs"),
     (dict(control=SobolControl(lambda a: np.full(len(a), np.nan), 1.0, np.zeros(3),

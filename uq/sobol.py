@@ -322,7 +322,7 @@ def analyze_sobol(
     """
     _check_analysis_args(num_resamples, conf_level, on_failure, replicates)
     _check_independent(problem)
-    ctrl = as_control(control, problem.dimension)
+    ctrl = as_control(control, problem.names)
     if isinstance(outputs, Evaluation):
         failed = outputs.failed if failed is None else failed
         inputs = outputs.inputs if inputs is None else inputs
@@ -504,7 +504,7 @@ def sobol(
         also records the plain estimators' largest half-width on the same runs.
     """
     rows = problem.dimension + 2
-    control = as_control(control, problem.dimension)
+    control = as_control(control, problem.names)
     if isinstance(n_start, bool) or not isinstance(n_start, int) or n_start < 2:
         raise ValueError(f"n_start must be an integer >= 2, got {n_start!r}")
     if not (isinstance(tol, (int, float)) and tol > 0):

@@ -48,6 +48,9 @@ class SobolControl:
         Its exact first-order and total indices.
     name : str
         What the surrogate is (recorded in the result).
+    names : tuple of str, optional
+        Its input names in column order; when given they must be the problem's (a surrogate
+        of the same inputs in another order would silently correct the wrong indices).
     """
 
     predict: Callable[[np.ndarray], np.ndarray]
@@ -55,6 +58,7 @@ class SobolControl:
     S1: np.ndarray
     ST: np.ndarray
     name: str = "control"
+    names: tuple[str, ...] | None = None
 
     def __post_init__(self):
         if not callable(self.predict):
@@ -72,11 +76,12 @@ class SobolControl:
         object.__setattr__(self, "ST", st)
 
 
-def as_control(control: Any, dimension: int) -> SobolControl | None:
-    """``control`` as a :class:`SobolControl` (None stays None).
+def as_control(control: Any, names: tuple[str, ...]) -> SobolControl | None:
+    """``control`` as a :class:`SobolControl` for a problem with inputs ``names`` (None stays
+    None).
 
-    Anything with ``predict``, ``variance``, ``S1`` and ``ST`` (a :class:`uq.PCEResult`) is
-    accepted; its index arrays must have one value per input.
+    Anything with ``predict``, ``variance``, ``S1`` and ``ST`` (a :class:`uq.PCEResult`, whose
+    input names are checked too) is accepted; its index arrays must have one value per input.
     """
     if control is None:
         return None
@@ -88,10 +93,15 @@ def as_control(control: Any, dimension: int) -> SobolControl | None:
         name = type(control).__name__
         if hasattr(control, "order"):
             name = f"PCE order {control.order} ({control.n_terms} terms)"
-        control = SobolControl(control.predict, control.variance, control.S1, control.ST, name)
-    if control.S1.size != dimension:
+        own = getattr(control, "names", None)
+        control = SobolControl(control.predict, control.variance, control.S1, control.ST, name,
+                               None if own is None else tuple(own))
+    if control.S1.size != len(names):
         raise ValueError(f"control has indices for {control.S1.size} inputs, the problem "
-                         f"has {dimension}")
+                         f"has {len(names)}")
+    if control.names is not None and tuple(control.names) != tuple(names):
+        raise ValueError(f"control's inputs {tuple(control.names)} are not the problem's "
+                         f"{tuple(names)} (same names in the same order)")
     return control
 
 
