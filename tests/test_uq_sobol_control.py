@@ -95,6 +95,26 @@ def test_pce_control_on_sobol_g_covers_and_narrows():
     assert width < plain
 
 
+def test_bootstrap_cis_with_a_control_on_a_monte_carlo_design():
+    """design "random": the controlled estimators with bootstrap CIs (blocks resampled)
+    cover the exact indices (40 seeds x 6) and are narrower than SALib's plain bootstrap."""
+    pc = _pce(ISHIGAMI, ishigami_array, 200, 8)
+    hits = total = 0
+    narrower = []
+    for s in range(40):
+        des = saltelli_design(ISHIGAMI.problem, 256, seed=200 + s, sampler="random")
+        r = analyze_sobol(ISHIGAMI.problem, ishigami_array(des.values), control=pc,
+                          inputs=des.values, seed=s)
+        inside = np.concatenate([np.abs(r.S1 - ISHIGAMI.S1) <= r.S1_ci,
+                                 np.abs(r.ST - ISHIGAMI.ST) <= r.ST_ci])
+        hits += int(inside.sum())
+        total += inside.size
+        narrower.append(r.max_halfwidth < max(r.S1_ci_plain.max(), r.ST_ci_plain.max()))
+    assert r.ci_method == "bootstrap"
+    assert 0.90 <= hits / total <= 0.99, hits / total
+    assert all(narrower)
+
+
 def test_the_estimate_is_the_models_not_the_surrogates():
     """A surrogate of a *different* model (Ishigami with b = 0) as control: the corrected
     estimates still converge to the Ishigami indices, and the CIs exclude the surrogate's."""
@@ -153,3 +173,16 @@ def test_default_replicates_keep_four_points_per_scramble():
     from foldq.uq.sobol import default_replicates
 
     assert [default_replicates(n) for n in (4, 8, 16, 32, 64, 256)] == [2, 2, 4, 8, 16, 16]
+
+
+@pytest.mark.filterwarnings("ignore:fit_pce")
+def test_an_evaluation_in_another_column_order_is_refused_with_a_control():
+    from foldq.uq import Problem
+
+    P = ISHIGAMI.problem
+    rev = Problem(inputs=tuple(reversed(P.inputs)))
+    des = saltelli_design(rev, 8, seed=1, replicates=2)
+    ev = evaluate(ishigami, des, executor="serial", progress=False, model_id="ish-rev")
+    pc = _pce(ISHIGAMI, ishigami_array, 100, 3)
+    with pytest.raises(ValueError, match="not the problem's"):
+        analyze_sobol(P, ev, replicates=2, control=pc)

@@ -324,6 +324,9 @@ def analyze_sobol(
     _check_independent(problem)
     ctrl = as_control(control, problem.names)
     if isinstance(outputs, Evaluation):
+        if ctrl is not None and inputs is None and tuple(outputs.names) != problem.names:
+            raise ValueError(f"the evaluation's inputs {tuple(outputs.names)} are not the "
+                             f"problem's {problem.names}: the control would see other columns")
         failed = outputs.failed if failed is None else failed
         inputs = outputs.inputs if inputs is None else inputs
         outputs = outputs.outputs
