@@ -172,7 +172,12 @@ def test_sobol_control_fields(kw, field):
 def test_default_replicates_keep_four_points_per_scramble():
     from foldq.uq.sobol import default_replicates
 
-    assert [default_replicates(n) for n in (4, 8, 16, 32, 64, 256)] == [2, 2, 4, 8, 16, 16]
+    ns = (4, 6, 8, 12, 16, 32, 48, 64, 96, 128, 256, 1024)
+    assert [default_replicates(n) for n in ns] == [2, 3, 2, 3, 4, 8, 12, 16, 12, 16, 16, 16]
+    for n in ns:  # every default is a valid first stage of the driver
+        r = default_replicates(n)
+        per = n // r
+        assert n % r == 0 and per >= 2 and per & (per - 1) == 0
 
 
 @pytest.mark.filterwarnings("ignore:fit_pce")

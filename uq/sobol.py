@@ -66,9 +66,18 @@ Ishigami and Sobol' G (``results/bench_uq.json``, 100 seeds), with 4 they cover 
 
 
 def default_replicates(n_start: int) -> int:
-    """Scrambles the sequential driver uses for a first stage of ``n_start`` base points:
-    ``min(16, n_start // 4)``, at least 2."""
-    return max(2, min(DEFAULT_REPLICATES, n_start // MIN_PER_REPLICATE))
+    """Scrambles the sequential driver uses for a first stage of ``n_start`` base points.
+
+    The most scrambles (at most 16) that leave each a power of 2 of at least 4 points
+    (32 -> 8 x 4, 64 -> 16 x 4, 256 -> 16 x 16); when ``n_start`` allows none, the former
+    rule ``min(16, n_start // 2)``, at least 2 (4 -> 2 x 2, 6 -> 3 x 2).
+    """
+    per = MIN_PER_REPLICATE
+    while per <= n_start // 2:
+        if n_start % per == 0 and n_start // per <= DEFAULT_REPLICATES:
+            return n_start // per
+        per *= 2
+    return max(2, min(DEFAULT_REPLICATES, n_start // 2))
 
 
 @dataclass(frozen=True)
@@ -495,10 +504,11 @@ def sobol(
         Randomised QMC (``replicates`` independently scrambled Sobol' sequences, CIs from
         the replicate spread) or plain Monte Carlo (bootstrap CIs).
     replicates : int, optional
-        Number of scrambles ``R >= 2`` (design "sobol"); default :func:`default_replicates`,
-        ``min(16, n_start // 4)``. 16 rather than fewer: the t-interval then has 15 degrees of
-        freedom, so a stage whose half-width happens to be small (and stops the run) is
-        rarer; at least 4 base points per scramble, because with 2 the intervals under-cover.
+        Number of scrambles ``R >= 2`` (design "sobol"); default :func:`default_replicates`
+        (at most 16, of at least 4 points each when ``n_start`` allows). 16 rather than
+        fewer: the t-interval then has 15 degrees of freedom, so a stage whose half-width
+        happens to be small (and stops the run) is rarer; at least 4 base points per
+        scramble, because with 2 the intervals under-cover.
     progress, model_id, chunksize
         Passed to :func:`uq.evaluate.evaluate`.
     output, num_resamples, conf_level, on_failure, control
