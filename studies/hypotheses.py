@@ -434,9 +434,7 @@ def plot(result: HypothesesResult, path) -> None:
 
 def load(path: Path) -> HypothesesResult:
     """A written ``hypotheses.csv`` read back (for re-plotting without solving)."""
-    with open(path, encoding="utf-8") as fh:
-        skip = 1 if fh.readline().startswith("# provenance:") else 0
-    df = pd.read_csv(path, skiprows=skip)
+    df = _io.read_csv(path)
     drop = [c for c in df.columns if c.startswith("goal_")] + ["chosen_default", "choice_reason"]
     rows = tuple(r.to_dict() for _, r in df.drop(columns=drop).iterrows())
     chosen = df.loc[df["chosen_default"].astype(bool), "variant"]
@@ -455,11 +453,10 @@ def write(result: HypothesesResult, out: Path, figure: bool = True) -> Path:
     prov = provenance(config={"variants": [v.name for v in result.config.variants],
                               "current_default": result.config.current_default})
     prov.update(model_version=model_version(), model_default=MODEL_DEFAULT)
-    text = _io.escape_frame(df).to_csv(index=False, float_format="%.6g")
-    _io.write_text(path, f"# provenance: {json.dumps(prov)}\n{text}")
+    _io.write_csv(df, path, provenance=prov, index=False, float_format="%.6g")
     if result.end_loss is not None:
-        text = _io.escape_frame(result.end_loss).to_csv(index=False, float_format="%.6g")
-        _io.write_text(out / "end_loss.csv", f"# provenance: {json.dumps(prov)}\n{text}")
+        _io.write_csv(result.end_loss, out / "end_loss.csv", provenance=prov, index=False,
+                      float_format="%.6g")
     if figure:
         plot(result, out / "hypotheses.png")
     return path

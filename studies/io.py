@@ -40,6 +40,8 @@ __all__ = [
     "write_text",
     "write_json",
     "write_csv",
+    "read_csv",
+    "PROVENANCE_PREFIX",
     "save_figure",
     "escape_cell",
     "escape_frame",
@@ -213,14 +215,30 @@ def escape_frame(df: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
+#: First line of a CSV that carries its provenance (config, code version, packages) as JSON.
+PROVENANCE_PREFIX = "# provenance: "
+
+
 def write_csv(df: pd.DataFrame, path: str | os.PathLike[str],
-              root: str | os.PathLike[str] | None = None, **to_csv: Any) -> Path:
+              root: str | os.PathLike[str] | None = None, provenance: Any = None,
+              **to_csv: Any) -> Path:
     """Write ``df`` as CSV atomically, cells escaped against formula injection.
 
-    ``to_csv`` are passed to :meth:`pandas.DataFrame.to_csv` (e.g. ``index=False``).
+    ``provenance`` (JSON-able), if given, is written first as one ``# provenance: {...}``
+    line (:func:`read_csv` skips it). ``to_csv`` are passed to
+    :meth:`pandas.DataFrame.to_csv` (e.g. ``index=False``).
     """
     text = escape_frame(df).to_csv(**to_csv)
+    if provenance is not None:
+        text = f"{PROVENANCE_PREFIX}{dumps_json(provenance, indent=None)}\n{text}"
     return write_text(path, text, root)
+
+
+def read_csv(path: str | os.PathLike[str], **read: Any) -> pd.DataFrame:
+    """A CSV written by :func:`write_csv`, its provenance line (if any) skipped."""
+    with open(path, encoding="utf-8") as fh:
+        skip = 1 if fh.readline().startswith(PROVENANCE_PREFIX) else 0
+    return pd.read_csv(path, skiprows=skip, **read)
 
 
 def save_figure(fig: Any, path: str | os.PathLike[str] | Any,

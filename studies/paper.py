@@ -494,10 +494,9 @@ def write(result: PaperResult, out_dir: Path | None = None, figures: bool = True
 
     out = Path(out_dir) if out_dir is not None else default_out("paper")
     out.mkdir(parents=True, exist_ok=True)
-    prov = io.dumps_json(result.provenance, indent=None)
     for name, df in result.tables().items():  # atomic, inside out/, cells escaped (studies.io)
-        text = io.escape_frame(df).to_csv(index=False, float_format="%.6g")
-        io.write_text(out / f"{name}.csv", f"# provenance: {prov}\n{text}", root=out)
+        io.write_csv(df, out / f"{name}.csv", root=out, provenance=result.provenance,
+                     index=False, float_format="%.6g")
     d = result.to_dict()
     kind = result.provenance.get("timing_kind")  # the other kinds kept from the last summary
     d["timings"] = io.kept_timings(out / "summary.json", None if kind == "partial" else kind, {
