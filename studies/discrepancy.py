@@ -67,6 +67,7 @@ from .mechanism_fe import (
     mechanism_grid,
 )
 from .provenance import model_store_id, provenance
+from .runtime import open_store
 
 log = logging.getLogger(__name__)
 
@@ -279,13 +280,6 @@ def sample_keywords(df: pd.DataFrame, fixed: dict) -> list[dict]:
         {**fixed, **{k: float(row[k]) for k in SAMPLE_KEYS if k in df.columns}}
         for _, row in df.iterrows()
     ]
-
-
-def open_store(store: Any) -> uq.RunStore | None:
-    """A run store from a store object, a path (:class:`uq.SQLiteStore`) or None."""
-    if store is None or isinstance(store, uq.RunStore):
-        return store
-    return uq.SQLiteStore(store)
 
 
 def check_samples(df: pd.DataFrame, fixed: dict | None = None,

@@ -23,13 +23,13 @@ from . import io
 from .discrepancy import (
     DiscrepancyConfig,
     DiscrepancyResult,
-    open_store,
     run,
     sample_keywords,
 )
 from .io import jsonable
 from .mechanism_fe import fe_angle
 from .provenance import model_store_id, provenance
+from .runtime import open_store
 
 __all__ = ["bench", "simulated_power", "synthetic_campaign", "synthetic_truth"]
 

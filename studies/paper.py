@@ -94,6 +94,7 @@ from .paper_tables import (
 from .paths import default_out
 from .progress import StudyProgress
 from .provenance import provenance
+from .runtime import open_store
 
 __all__ = [
     "PAPER",
@@ -393,9 +394,8 @@ def run(config: PaperConfig | None = None, *, progress_position: int = 0) -> Pap
     config = config or PaperConfig()
     t_start = time.perf_counter()
     readings, free = swelling_tables()
-    solves = Solves(_open_store(config.store))
+    solves = Solves(open_store(config.store))
     solves.preload()
-    stored = set(solves.outcomes)
     bar = StudyProgress("paper", 0, enabled=config.progress, position=progress_position)
     try:
         bar.label("calibrations, settings, 3D and figures")
@@ -428,7 +428,7 @@ def run(config: PaperConfig | None = None, *, progress_position: int = 0) -> Pap
     model_a = np.full(5, np.nan)
     model_a[th["sample"].to_numpy() - 1] = th["theta_avg"].to_numpy()
     summary = summary_rows(d, th, free, model_a, plan.cal_h, sol3)
-    stats = {**_solve_stats(solves, stored), "solid3d_computed": plan.n3d_computed}
+    stats = {**_solve_stats(solves), "solid3d_computed": plan.n3d_computed}
     bar.note(f"{len(reps)} settings, {stats['computed']} solves computed, "
              f"{stats['from_store']} from the run store, {stats['failed']} failed "
              f"(recorded as NaN) ({time.perf_counter() - t_start:.1f} s)")
@@ -444,7 +444,7 @@ def run(config: PaperConfig | None = None, *, progress_position: int = 0) -> Pap
         "seconds": timings,
         "solves": stats,
         "timing_kind": ("warm" if stats["computed"] + plan.n3d_computed == 0
-                        else "cold" if not stored else "partial"),
+                        else "cold" if not solves.stored else "partial"),
     })
     return PaperResult(
         summary=summary, readings=readings, free_swelling=free, table2=th,
@@ -468,21 +468,13 @@ def _full(solves: Solves, p: Point):
     return solves.results[p]
 
 
-def _solve_stats(solves: Solves, stored: set) -> dict:
+def _solve_stats(solves: Solves) -> dict:
     """Distinct 2D points of this run: computed, read from the run store, failed."""
     return {"points": len(solves.outcomes), "computed": solves.computed,
-            "from_store": len(stored), "failed": sum(not o.ok for o in solves.outcomes.values()),
+            "from_store": len(solves.stored),
+            "failed": sum(not o.ok for o in solves.outcomes.values()),
             "solve_seconds": sum(o.seconds for p, o in solves.outcomes.items()
-                                 if p not in stored)}
-
-
-def _open_store(path):
-    if path is None:
-        return None
-    from foldq import uq
-
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    return uq.SQLiteStore(path)
+                                 if p not in solves.stored)}
 
 def write(result: PaperResult, out_dir: Path | None = None, figures: bool = True) -> Path:
     """Write the CSV tables, ``summary.json`` and the figures of ``result`` to ``out_dir``.

@@ -223,15 +223,19 @@ class Solves:
     outcomes : dict of Point to Outcome
     results : dict of Point to FoldResult
         Full solutions asked for (``full=True``).
-    computed, from_store : int
-        Points solved in this run, and read from the store before it.
+    stored : frozenset of Point
+        The points read from the run store by :meth:`preload` (before this run solved any).
     """
 
     store: object = None
     outcomes: dict = field(default_factory=dict)
     results: dict = field(default_factory=dict)
-    computed: int = 0
-    from_store: int = 0
+    stored: frozenset = frozenset()
+
+    @property
+    def computed(self) -> int:
+        """Points solved in this run."""
+        return len(self.outcomes) - len(self.stored)
 
     def preload(self) -> None:
         """Read every stored point of this model version (a warm run solves nothing)."""
@@ -240,14 +244,13 @@ class Solves:
         for kind in ("fold", "path"):
             for rec in self.store.records(_model_id(kind)):
                 self.outcomes[Point.from_store(kind, rec.params)] = Outcome.from_record(rec)
-        self.from_store = len(self.outcomes)
+        self.stored = frozenset(self.outcomes)
 
-    def add(self, point: Point, outcome: Outcome, write: bool = True) -> None:
+    def add(self, point: Point, outcome: Outcome) -> None:
         if point in self.outcomes:
             return
         self.outcomes[point] = outcome
-        self.computed += 1
-        if write and self.store is not None:
+        if self.store is not None:
             self.store.put(point.model_id, point.store_params(), **outcome.store_kwargs())
 
     def record(self, tag: str, params: dict):

@@ -1,5 +1,5 @@
-"""Executor specs (``"local"``, ``"serial"``, ``"dask:<address>"``) and output-folder checks
-shared by the TOML configs and the command line."""
+"""Executor specs (``"local"``, ``"serial"``, ``"dask:<address>"``), run stores and
+output-folder checks shared by the studies, the TOML configs and the command line."""
 
 from __future__ import annotations
 
@@ -11,7 +11,17 @@ from typing import Any
 
 from .config_fields import ConfigError, Ctx
 
-__all__ = ["parse_executor", "check_writable", "open_executor"]
+__all__ = ["parse_executor", "check_writable", "open_executor", "open_store"]
+
+
+def open_store(store: Any):
+    """A run store from a store object (returned as it is), a path (:class:`uq.SQLiteStore`,
+    which creates the file and its folder) or None."""
+    from foldq import uq
+
+    if store is None or isinstance(store, uq.RunStore):
+        return store
+    return uq.SQLiteStore(store)
 
 
 def parse_executor(value: Any, key: str = "executor", source: str = "foldq") -> str:

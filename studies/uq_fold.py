@@ -47,6 +47,7 @@ from .dependence import DependenceResult
 from .paths import default_store
 from .progress import StudyProgress
 from .provenance import model_store_id, provenance
+from .runtime import open_store
 from .uq_inputs import (
     LABELS,
     PRINTED_H_GEL,
@@ -345,10 +346,7 @@ def run(config: UQFoldConfig | None = None, *,
     """
     cfg = config or UQFoldConfig()
     t0 = time.perf_counter()
-    store = None
-    if cfg.store is not None:
-        Path(cfg.store).parent.mkdir(parents=True, exist_ok=True)
-        store = uq.SQLiteStore(cfg.store)
+    store = open_store(cfg.store)
     mid = model_id()
     prob = problem(cfg.inputs, cfg.correlation)
     f, fid = fold, mid
