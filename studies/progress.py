@@ -59,7 +59,7 @@ class StudyProgress:
         The caller may set ``info["from_store"]``, ``info["failed"]`` and ``info["runs"]``
         (evaluations used); the stage line reports them.
         """
-        self._bar.set_description_str(f"{self.name}: {label}")
+        self.label(label)
         self._stage_done = 0
         info: dict = {"runs": planned, "from_store": 0, "failed": 0}
         t0 = time.perf_counter()
@@ -69,9 +69,7 @@ class StudyProgress:
         self._done += rest
         self._bar.update(rest)
         if info["runs"] < planned:  # stopped early: shrink the total, keep the ETA honest
-            self.total -= planned - info["runs"]
-            self._bar.total = self.total
-            self._bar.refresh()
+            self.grow(info["runs"] - planned)
         seconds = time.perf_counter() - t0
         computed = self._stage_done
         parts = [f"{info['runs']} runs", f"{computed} computed"]
@@ -86,7 +84,8 @@ class StudyProgress:
             self._bar.write(line, file=sys.stderr)
 
     def grow(self, n: int) -> None:
-        """Add ``n`` evaluations to the total (work queued as a study goes on)."""
+        """Add ``n`` evaluations to the total (work queued as a study goes on; negative:
+        planned work that will not be done)."""
         self.total += int(n)
         self._bar.total = self.total
         self._bar.refresh()
