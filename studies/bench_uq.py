@@ -271,7 +271,7 @@ def bench_control(cases: list[Case], cfg: BenchUQConfig) -> dict[str, Any]:
                     total += err.size
                     hws.append(float(hw.max()))
                     errs.append(float(err.max()))
-                    plain.append(float(max(res.S1_ci_plain.max(), res.ST_ci_plain.max())))
+                    plain.append(res.max_halfwidth_plain)
                 rows.append({"n_base": n, "replicates": reps,
                              "runs": n * (case.problem.dimension + 2),
                              "coverage": hits / total,

@@ -263,8 +263,7 @@ class UQFoldResult:
             "pce_design": "monte_carlo" if self.config.pce_on_mc else "sobol",
             "saltelli_control": self.saltelli.control,
             "saltelli_max_halfwidth": self.saltelli.max_halfwidth,
-            "saltelli_max_halfwidth_plain": None if self.saltelli.S1_ci_plain is None else float(
-                np.max(np.concatenate([self.saltelli.S1_ci_plain, self.saltelli.ST_ci_plain]))),
+            "saltelli_max_halfwidth_plain": self.saltelli.max_halfwidth_plain,
             "indices": {
                 row.input: {
                     "pce_S1": row.pce_S1, "pce_ST": row.pce_ST,

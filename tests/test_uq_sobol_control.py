@@ -51,6 +51,8 @@ def test_zero_control_is_the_plain_estimator():
     np.testing.assert_allclose(ctl.S1_ci, plain.S1_ci, rtol=1e-10)
     assert ctl.control == "zero" and plain.control is None
     np.testing.assert_allclose(ctl.S1_ci_plain, plain.S1_ci, rtol=1e-12)
+    assert ctl.max_halfwidth_plain == pytest.approx(plain.max_halfwidth, rel=1e-12)
+    assert plain.max_halfwidth_plain is None
 
 
 def _coverage(bench, f, control, seeds, n_base=256):

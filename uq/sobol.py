@@ -143,6 +143,13 @@ class SobolResult:
         """Largest CI half-width over all S1 and ST."""
         return float(np.max(np.concatenate([self.S1_ci, self.ST_ci])))
 
+    @property
+    def max_halfwidth_plain(self) -> float | None:
+        """With a control: the plain estimators' largest half-width on the same runs."""
+        if self.S1_ci_plain is None or self.ST_ci_plain is None:
+            return None
+        return float(np.max(np.concatenate([self.S1_ci_plain, self.ST_ci_plain])))
+
     def to_frame(self) -> pd.DataFrame:
         """One row per input: S1, S1_ci, ST, ST_ci."""
         return pd.DataFrame(
@@ -554,8 +561,7 @@ def sobol(
         hw = res.max_halfwidth
         stage = {"n_base": n_base, "n_evals": ev.n, "max_halfwidth": hw}
         if control is not None:
-            stage["max_halfwidth_plain"] = float(np.max(np.concatenate(
-                [res.S1_ci_plain, res.ST_ci_plain])))
+            stage["max_halfwidth_plain"] = res.max_halfwidth_plain
         history.append(stage)
         logger.info("sobol: N=%d, %d evaluations, max CI half-width %.4g%s", n_base, ev.n, hw,
                     "" if control is None else
