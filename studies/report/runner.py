@@ -183,15 +183,17 @@ def _discrepancy_key(cfg: ReportConfig) -> str:
     return cache.key("discrepancy", dcfg, (Path(dcfg.data),))
 
 
-def _discrepancy(r: _Run, job: cf.Future | None = None, t0: float | None = None) -> None:
-    """The discrepancy section: from the cache, from ``job`` (the worker), or computed here."""
+def _discrepancy(r: _Run, job: cf.Future | None = None, t0: float | None = None,
+                 cached=None) -> None:
+    """The discrepancy section: from the cache (``cached``: a hit already read), from ``job``
+    (the worker), or computed here."""
     from .. import discrepancy
 
     t0 = time.perf_counter() if t0 is None else t0
     dcfg = discrepancy_config(r.cfg)
     key = _discrepancy_key(r.cfg)
     try:
-        res = None if job is not None else r.cached("discrepancy", key)
+        res = cached if cached is not None or job is not None else r.cached("discrepancy", key)
         hit = res is not None
         if job is not None:
             res = cache.loads(job.result())
@@ -265,10 +267,11 @@ def run(config: ReportConfig | None = None) -> ReportResult:
                 _paper_finish(r, _run_paper(paper_config(cfg)), pkey, False, t_paper)
         except Exception as err:  # noqa: BLE001
             r.fail("paper", err, t_paper, pkey)
-    t_disc = time.perf_counter()
+    t_disc, dhit = time.perf_counter(), None
     if "discrepancy" in cfg.sections and cfg.parallel:
         try:  # not cached: queued in the worker behind the paper study
-            if r.cached("discrepancy", _discrepancy_key(cfg)) is None:
+            dhit = r.cached("discrepancy", _discrepancy_key(cfg))
+            if dhit is None:
                 pool = pool or cf.ProcessPoolExecutor(max_workers=1)
                 r.say("discrepancy: queued in the worker process")
                 djob = pool.submit(_run_discrepancy, discrepancy_config(cfg))
@@ -283,7 +286,7 @@ def run(config: ReportConfig | None = None) -> ReportResult:
                 r.fail("uq", err, t0)
         if "discrepancy" in cfg.sections and "discrepancy" not in r.status:
             try:
-                _discrepancy(r, djob, t_disc if djob is not None else None)
+                _discrepancy(r, djob, t_disc if djob is not None else None, dhit)
             except Exception as err:  # noqa: BLE001
                 r.fail("discrepancy", err, t_disc)
         if job is not None:
