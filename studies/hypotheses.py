@@ -386,17 +386,19 @@ def end_losses(widths: tuple[float, float] = (2.0, 4.0)) -> pd.DataFrame:
     the end zones take); ``beam_ratio`` is the Timoshenko curvature relative to the target's,
     to set against ``slope`` relative to the first row's. Needs no validation data.
     """
-    fm = FoldModel(warm=None)
-    k_t = timoshenko_curvature(*TARGET, E_COLD[1], 2000.0, defaults()["swelling_strain"])
+    fm, d = FoldModel(warm=None), defaults()
+
+    def beam(h_gel: float, h_pdms: float) -> float:  # at the solves' default moduli and strain
+        return timoshenko_curvature(h_gel, h_pdms, d["E_gel"], d["E_pdms"], d["swelling_strain"])
+
     rows = []
     for name, (hg, hp), kw in END_LOSS_CASES:
         a1, a2 = (fm.angle(h_gel=hg, h_pdms=hp, hinge_width=w, **kw) for w in widths)
         slope = (a2 - a1) / (widths[1] - widths[0])
-        k = timoshenko_curvature(hg, hp, E_COLD[1], 2000.0, defaults()["swelling_strain"])
         rows.append({"case": name, "h_gel": hg, "h_pdms": hp, **kw,
                      f"angle_w{widths[0]:g}": a1, f"angle_w{widths[1]:g}": a2,
                      "slope_deg_per_mm": slope, "loss_mm": widths[0] - a1 / slope,
-                     "beam_ratio": k / k_t})
+                     "beam_ratio": beam(hg, hp) / beam(*TARGET)})
     df = pd.DataFrame(rows)
     df["slope_ratio"] = df["slope_deg_per_mm"] / df["slope_deg_per_mm"].iloc[0]
     return df
